@@ -1,0 +1,3 @@
+from helitwin.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,269 @@
+"""The ``helitwin`` command line: one entry point, a subcommand per task.
+
+User mistakes (a bad file, field or flag) end in one line on stderr and exit status 2; Ctrl-C
+ends with status 130 after the run's log has been flushed. Angles on the command line are in
+degrees where the flag says ``-deg``; everything inside is SI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from twin.errors import UserError
+
+__all__ = ["main"]
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+class Progress:
+    """Progress of long work on stderr: a bar on a terminal, a line per 10 % otherwise."""
+
+    def __init__(self, label: str, enabled: bool = True) -> None:
+        self.label = label
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self._last = -1
+
+    def __call__(self, fraction: float) -> None:
+        if not self.enabled:
+            return
+        pct = int(fraction * 100)
+        if self.tty:
+            if pct != self._last:
+                bar = "#" * (pct // 4)
+                sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
+                sys.stderr.flush()
+        elif pct // 10 != self._last // 10:
+            sys.stderr.write(f"{self.label}: {pct}%\n")
+        self._last = pct
+
+    def done(self) -> None:
+        """Finish the bar."""
+        if self.enabled:
+            sys.stderr.write(
+                f"\r{self.label} [{'#' * 25}] 100%\n" if self.tty else f"{self.label}: done\n"
+            )
+
+
+def _rig(args: argparse.Namespace) -> Any:
+    from twin.rig import load_rig
+
+    return load_rig(args.rig) if getattr(args, "rig", None) else load_rig()
+
+
+def _print_json(obj: Any) -> None:
+    print(json.dumps(obj, indent=2, allow_nan=False))
+
+
+# -- rig -----------------------------------------------------------------------------------
+def cmd_rig(args: argparse.Namespace) -> int:
+    from twin.rig import PARAMETERS, rig_to_toml
+
+    rig = _rig(args)
+    p = rig.params
+    if args.toml:
+        sys.stdout.write(rig_to_toml(p))
+    elif args.json:
+        _print_json({**p.as_dict(), "source": rig.source})
+    else:
+        print(f"rig {p.name}  ({rig.source})")
+        for key, param in PARAMETERS.items():
+            value = getattr(p, key)
+            unit = f" {param.unit}" if param.unit else ""
+            print(f"  {param.section + '.' + key:<24} {value!s:<22}{unit:<14} {param.doc}")
+        print(
+            f"  derived: pitch inertia J_eq_p + m l^2 = {p.pitch_inertia:.6f} kg m^2, "
+            f"yaw inertia J_eq_y + m l^2 = {p.yaw_inertia:.6f} kg m^2, m g l = "
+            f"{p.gravity_torque:.4f} N m"
+        )
+    return 0
+
+
+# -- replay --------------------------------------------------------------------------------
+def cmd_replay(args: argparse.Namespace) -> int:
+    from twin.logs import read_log
+    from twin.plots import plot_overview
+    from twin.replay import read_replay_input, replay
+
+    inp = read_replay_input(args.input)
+    progress = Progress("replay", enabled=not args.quiet)
+    result = replay(
+        inp, args.out, _rig(args), encoder_noise=args.noise, seed=args.seed, progress=progress
+    )
+    progress.done()
+    if result.clipped_periods:
+        print(
+            f"helitwin: warning: {inp.source}: {result.clipped_periods} control periods had "
+            "voltages beyond the rig's limits; they were clipped (see clipped_periods in the "
+            "sidecar)",
+            file=sys.stderr,
+        )
+    summary: dict[str, Any] = {
+        "out": str(result.out),
+        "rows": result.rows,
+        "duration_s": result.duration,
+        "clipped_periods": result.clipped_periods,
+    }
+    if args.plot:
+        png = Path(args.out).with_suffix(".png")
+        plot_overview(read_log(args.out), png, title=f"open-loop replay of {inp.source}")
+        summary["plot"] = str(png)
+    if args.json:
+        _print_json(summary)
+    else:
+        print(f"wrote {result.out} ({result.rows} rows, {result.duration:.3f} s)")
+        if "plot" in summary:
+            print(f"wrote {summary['plot']}")
+    return 0
+
+
+# -- demo ----------------------------------------------------------------------------------
+def cmd_demo(args: argparse.Namespace) -> int:
+    """The richest thing that exists: the paper's experiment (see helitwin run paper)."""
+    args.duration = args.duration or None
+    return _demo(args)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from twin.bench import excitation
+    from twin.logs import read_log
+    from twin.plots import plot_overview
+    from twin.replay import replay
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rig = _rig(args)
+    inp = excitation(rig, args.duration or 10.0)
+    log_path = out / "replay.csv"
+    progress = Progress("demo (open-loop replay)")
+    replay(inp, log_path, rig, progress=progress)
+    progress.done()
+    log = read_log(log_path)
+    png = plot_overview(log, out / "replay.png", title="open-loop excitation replay")
+    report = {
+        "log": str(log_path),
+        "plot": str(png),
+        "pitch_range_deg": [
+            float(np.degrees(log["pitch"].min())),
+            float(np.degrees(log["pitch"].max())),
+        ],
+        "yaw_final_deg": float(np.degrees(log["yaw"][-1])),
+    }
+    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(f"wrote {log_path}, {png} and {out / 'report.json'}")
+    return 0
+
+
+# -- bench ---------------------------------------------------------------------------------
+def cmd_bench(args: argparse.Namespace) -> int:
+    from twin.bench import run_benchmarks
+
+    report = run_benchmarks(duration=args.duration, repeats=args.repeats)
+    if args.json:
+        _print_json(report)
+    else:
+        print(f"mujoco {report['mujoco']}, {args.duration} s simulated, median of {args.repeats}")
+        for r in report["results"]:
+            print(
+                f"  {r['name']:<14} {r['per_control_step_us']:8.2f} us/control step   "
+                f"raw mj_step {r['raw_mj_step_us']:6.2f} us   ratio {r['ratio']:.2f} "
+                f"(target <= {r['target_ratio']})"
+            )
+        print(f"  peak RSS {report['max_rss_mb']:.0f} MB")
+    return 0
+
+
+# -- parser --------------------------------------------------------------------------------
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="helitwin",
+        description="Digital twin of the Quanser 2 DOF Helicopter (MuJoCo), the Jacob & "
+        "Khaneja controller, and drivers for the real rig.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name: str, handler: Handler, help_text: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(handler=handler)
+        return p
+
+    def rig_flag(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--rig", metavar="CONFIG", help="rig config (TOML); default: the Quanser reference"
+        )
+
+    p = add("rig", cmd_rig, "show a rig's parameters (the MJCF reference, or a config)")
+    rig_flag(p)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--toml", action="store_true", help="print a config naming every parameter")
+    g.add_argument("--json", action="store_true", help="print the parameters as JSON")
+
+    p = add("replay", cmd_replay, "replay logged voltages open loop through the twin")
+    p.add_argument("input", help="CSV with t, v_pitch, v_yaw [, pitch, yaw] (s, V, rad)")
+    p.add_argument("--out", required=True, help="output log (CSV; sidecar .json beside it)")
+    rig_flag(p)
+    p.add_argument("--noise", type=_non_negative_float, default=0.0, help="encoder noise, rad")
+    p.add_argument("--seed", type=int, default=0, help="noise seed")
+    p.add_argument("--plot", action="store_true", help="also write OUT.png")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+
+    p = add("demo", cmd_demo, "run the demo experiment in the twin; write its log, plots, report")
+    p.add_argument("--out", default="out/demo", help="output folder")
+    p.add_argument("--duration", type=_positive_float, default=None, help="seconds")
+    rig_flag(p)
+
+    p = add("bench", cmd_bench, "benchmarks: loop costs as ratios against raw mj_step")
+    p.add_argument("--duration", type=_positive_float, default=10.0, help="simulated s per run")
+    p.add_argument("--repeats", type=int, default=3, help="runs per figure (median)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``helitwin`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except UserError as exc:
+        print(f"helitwin: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\nhelitwin: interrupted (Ctrl-C); logs were flushed", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,13 @@
+"""The MJCF model of the Quanser 2 DOF Helicopter (the rigid-body truth of helitwin).
+
+``MODEL_XML`` is the helicopter alone, ``SCENE_XML`` includes it with a floor, a light and a
+camera. The model card is ``README.md`` beside this file.
+"""
+
+from pathlib import Path
+
+__all__ = ["MODEL_DIR", "MODEL_XML", "SCENE_XML"]
+
+MODEL_DIR = Path(__file__).resolve().parent
+MODEL_XML = MODEL_DIR / "quanser_2dof.xml"
+SCENE_XML = MODEL_DIR / "scene.xml"

@@ -1,0 +1,97 @@
+<mujoco model="quanser_2dof_helicopter">
+  <!--
+    Quanser 2 DOF Helicopter: a body on a two-axis gimbal, pitch propeller at the nose,
+    yaw propeller at the tail. SI units, radians. Every number is explained in README.md
+    (the model card) beside this file; helitwin rig configs edit them through MjSpec.
+  -->
+  <compiler angle="radian" autolimits="true"/>
+
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+
+  <size memory="1M"/>
+
+  <custom>
+    <!-- Rig facts that MuJoCo has no element for. -->
+    <numeric name="control_rate" data="1000"/>        <!-- Hz: the rig's HIL loop rate -->
+    <numeric name="pitch_encoder_cpr" data="4096"/>   <!-- counts/rev: 1024 lines x 4 (quadrature) -->
+    <numeric name="yaw_encoder_cpr" data="8192"/>     <!-- counts/rev: 2048 lines x 4 (quadrature) -->
+    <numeric name="pitch_encoder_sign" data="1"/>     <!-- +1: counts increase nose up -->
+    <numeric name="yaw_encoder_sign" data="1"/>       <!-- +1: counts increase with positive yaw -->
+  </custom>
+
+  <default>
+    <default class="heli">
+      <joint type="hinge"/>
+      <site group="4" size="0.01"/>
+      <default class="visual">
+        <geom contype="0" conaffinity="0" group="2" mass="0" density="0"/>
+      </default>
+      <default class="rotor">
+        <!-- Motor voltage is the control; gear maps volts to thrust (N) and reaction torque (N m). -->
+        <general ctrllimited="true" gaintype="fixed" biastype="none"/>
+      </default>
+    </default>
+  </default>
+
+  <asset>
+    <material name="frame" rgba="0.15 0.15 0.17 1"/>
+    <material name="shell" rgba="0.85 0.2 0.1 1"/>
+    <material name="blade" rgba="0.9 0.9 0.9 0.6"/>
+  </asset>
+
+  <worldbody>
+    <body name="base" childclass="heli">
+      <geom name="base_plate" class="visual" type="cylinder" size="0.15 0.01" pos="0 0 0.01" material="frame"/>
+      <geom name="base_post" class="visual" type="cylinder" size="0.02 0.15" pos="0 0 0.17" material="frame"/>
+      <body name="yaw_yoke" pos="0 0 0.34">
+        <!-- Slip ring: the yaw axis turns without limit. -->
+        <joint name="yaw" axis="0 0 1" damping="0.318"/>
+        <!-- Only Izz matters (vertical axis): J_eq_y - I_zz(helicopter) = 0.0432 - 0.0384. -->
+        <inertial pos="0 0 0" mass="0.5" diaginertia="0.0024 0.0024 0.0048"/>
+        <geom name="yoke" class="visual" type="box" size="0.03 0.05 0.03" material="frame"/>
+        <body name="helicopter">
+          <!-- Axis -y: positive pitch lifts the nose. Hardware stops at -40.5 deg and +35 deg. -->
+          <joint name="pitch" axis="0 -1 0" range="-0.7068583470577035 0.6108652381980153"
+            damping="0.800" solreflimit="0.002 1"/>
+          <!-- Moving mass m_heli at l_cm along the boom; I_yy = J_eq_p, I_xx = I_zz. -->
+          <inertial pos="0.186 0 0" mass="1.3872" diaginertia="0.0384 0.0384 0.0384"/>
+          <geom name="boom" class="visual" type="capsule" fromto="-0.2 0 0 0.22 0 0" size="0.015" material="shell"/>
+          <geom name="pitch_shroud" class="visual" type="cylinder" size="0.13 0.01" pos="0.19685 0 0.04" material="frame"/>
+          <geom name="pitch_blades" class="visual" type="cylinder" size="0.12 0.002" pos="0.19685 0 0.05" material="blade"/>
+          <geom name="yaw_shroud" class="visual" type="cylinder" size="0.075 0.01" pos="-0.16828 0.03 0"
+            zaxis="0 1 0" material="frame"/>
+          <geom name="yaw_blades" class="visual" type="cylinder" size="0.07 0.002" pos="-0.16828 0.04 0"
+            zaxis="0 1 0" material="blade"/>
+          <!-- Thrust sites: z axis along the thrust. Pitch rotor at r_p = 7.75 in on the nose,
+               pushing along the body normal; yaw rotor at r_y = 6 5/8 in on the tail,
+               pushing sideways so that positive voltage turns yaw positive. -->
+          <site name="pitch_thrust" pos="0.19685 0 0" zaxis="0 0 1"/>
+          <site name="yaw_thrust" pos="-0.16828 0 0" zaxis="0 -1 0"/>
+          <site name="imu" pos="0 0 0"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <actuator>
+    <!-- gear = (0, 0, K/r, 0, 0, reaction): thrust along site z, reaction torque about it.
+         pitch: K_pp / r_p = 0.204 / 0.19685 N/V, K_yp = 0.0219 N m/V (yaw reaction)
+         yaw:   K_yy / r_y = 0.072 / 0.16828 N/V, K_py = 0.0068 N m/V (pitch reaction) -->
+    <general name="pitch_motor" class="rotor" site="pitch_thrust" ctrlrange="-24 24"
+      gear="0 0 1.0363220726441453 0 0 0.0219"/>
+    <general name="yaw_motor" class="rotor" site="yaw_thrust" ctrlrange="-15 15"
+      gear="0 0 0.42785833135250767 0 0 0.0068"/>
+  </actuator>
+
+  <sensor>
+    <jointpos name="pitch_angle" joint="pitch"/>
+    <jointpos name="yaw_angle" joint="yaw"/>
+    <jointvel name="pitch_rate" joint="pitch"/>
+    <jointvel name="yaw_rate" joint="yaw"/>
+  </sensor>
+
+  <keyframe>
+    <key name="rest" qpos="0 -0.7068583470577035"/>
+    <key name="level" qpos="0 0"/>
+  </keyframe>
+</mujoco>

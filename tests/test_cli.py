@@ -1,0 +1,68 @@
+"""The command line: --help everywhere, one-line errors with exit status 2, real runs."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from helitwin.cli import build_parser, main
+
+
+def subcommands():
+    parser = build_parser()
+    action = next(a for a in parser._actions if a.dest == "command")
+    return sorted(action.choices)
+
+
+@pytest.mark.parametrize("name", subcommands())
+def test_help_on_every_subcommand(name, capsys):
+    with pytest.raises(SystemExit) as info:
+        main([name, "--help"])
+    assert info.value.code == 0
+    assert "usage: helitwin " + name in capsys.readouterr().out
+
+
+def test_rig_json(capsys):
+    assert main(["rig", "--json"]) == 0
+    params = json.loads(capsys.readouterr().out)
+    assert params["K_pp"] == pytest.approx(0.204)
+
+
+def test_bad_rig_config_is_one_line(tmp_path, capsys):
+    path = tmp_path / "rig.toml"
+    path.write_text('[rig]\nname = "x"\n[body]\nm_heli = -2\n')
+    assert main(["rig", "--rig", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "body.m_heli" in err and str(path) in err
+
+
+def test_replay_cli(tmp_path, capsys):
+    src = tmp_path / "in.csv"
+    src.write_text("t,v_pitch,v_yaw\n0,0,0\n0.05,30,0\n0.1,0,0\n")
+    out = tmp_path / "out.csv"
+    assert main(["replay", str(src), "--out", str(out), "--plot", "--quiet", "--json"]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert summary["rows"] == 101 and summary["clipped_periods"] == 50
+    assert "clipped" in captured.err
+    assert (tmp_path / "out.png").stat().st_size > 10_000
+
+
+def test_missing_replay_input_exit_code(tmp_path):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "helitwin",
+            "replay",
+            str(tmp_path / "none.csv"),
+            "--out",
+            str(tmp_path / "o.csv"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().endswith("file not found") and "Traceback" not in proc.stderr

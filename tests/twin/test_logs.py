@@ -1,0 +1,78 @@
+"""Logs: written as the run goes, read back with checks that name the row or column."""
+
+import json
+
+import numpy as np
+import pytest
+
+from twin.errors import UserError
+from twin.logs import BASE_COLUMNS, LogWriter, read_log, sidecar_path
+
+
+def test_write_and_read_back(tmp_path):
+    path = tmp_path / "run.csv"
+    with LogWriter(path, ("extra",), {"source": "sim"}, block_rows=7) as log:
+        for k in range(20):
+            log.append([k * 0.001, 0.1, 0.2, 0.0, 0.0, 1.0, -1.0, k])
+    back = read_log(path)
+    assert list(back.columns)[: len(BASE_COLUMNS)] == list(BASE_COLUMNS)
+    assert len(back) == 20 and back["extra"][-1] == 19
+    meta = json.loads(sidecar_path(path).read_text())
+    assert meta["status"] == "complete" and meta["rows"] == 20 and meta["source"] == "sim"
+    assert "mujoco" in meta["software"]
+
+
+def test_interrupted_run_keeps_its_rows(tmp_path):
+    path = tmp_path / "run.csv"
+    with pytest.raises(KeyboardInterrupt):
+        with LogWriter(path, block_rows=1000) as log:
+            for k in range(1500):
+                log.append([k * 0.001, 0, 0, 0, 0, 0, 0])
+            raise KeyboardInterrupt
+    assert len(read_log(path)) == 1500
+    assert json.loads(sidecar_path(path).read_text())["status"] == "interrupted: Ctrl-C"
+
+
+def test_rows_reach_the_file_as_blocks_fill(tmp_path):
+    path = tmp_path / "run.csv"
+    log = LogWriter(path, block_rows=10)
+    for k in range(25):
+        log.append([k, 0, 0, 0, 0, 0, 0])
+    # Without close: two full blocks are on disk already.
+    assert len(path.read_text().splitlines()) == 21
+    log.close()
+
+
+def _csv(tmp_path, text):
+    path = tmp_path / "in.csv"
+    path.write_text(text)
+    return path
+
+
+HEADER = ",".join(BASE_COLUMNS) + "\n"
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("0,0,0,0,0,0,0\n0.001,0,0,0\n", "row 3 has 4 fields, expected 7"),
+        ("0,0,0,0,0,0,0\n0.001,nan,0,0,0,0,0\n", "row 3: column pitch is nan"),
+        ("0,0,0,0,0,0,0\n0,0,0,0,0,0,0\n", "row 3: time 0.0 s is duplicated"),
+        ("0.1,0,0,0,0,0,0\n0.0,0,0,0,0,0,0\n", "is decreasing"),
+        ("0,0,x,0,0,0,0\n", "row 2: 'x' is not a number"),
+        ("", "no data rows"),
+    ],
+)
+def test_bad_logs(tmp_path, body, message):
+    with pytest.raises(UserError, match=message):
+        read_log(_csv(tmp_path, HEADER + body))
+
+
+def test_missing_column(tmp_path):
+    with pytest.raises(UserError, match=r"missing column.*yaw_ref"):
+        read_log(_csv(tmp_path, "t,pitch,yaw,pitch_ref,v_pitch,v_yaw\n0,0,0,0,0,0\n"))
+
+
+def test_references_may_be_nan(tmp_path):
+    log = read_log(_csv(tmp_path, HEADER + "0,0,0,nan,nan,0,0\n"))
+    assert np.isnan(log["pitch_ref"][0])

@@ -1,0 +1,89 @@
+"""The MJCF model: compiles, is fully named, steps without warnings, rests and hovers."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from mjcf import MODEL_XML, SCENE_XML
+from twin.sim import Twin
+
+
+@pytest.mark.parametrize("path", [MODEL_XML, SCENE_XML])
+def test_compiles(path):
+    model = mujoco.MjModel.from_xml_path(str(path))
+    assert model.nq == 2 and model.nu == 2
+
+
+def test_every_element_is_named():
+    model = mujoco.MjModel.from_xml_path(str(SCENE_XML))
+    for kind, count in (
+        (mujoco.mjtObj.mjOBJ_JOINT, model.njnt),
+        (mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu),
+        (mujoco.mjtObj.mjOBJ_SENSOR, model.nsensor),
+        (mujoco.mjtObj.mjOBJ_SITE, model.nsite),
+        (mujoco.mjtObj.mjOBJ_GEOM, model.ngeom),
+        (mujoco.mjtObj.mjOBJ_KEY, model.nkey),
+    ):
+        names = [mujoco.mj_id2name(model, kind, i) for i in range(count)]
+        assert all(names), f"unnamed {kind.name}: {names}"
+    bodies = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(1, model.nbody)]
+    assert all(bodies)
+
+
+def test_visual_geoms_carry_no_mass():
+    model = mujoco.MjModel.from_xml_path(str(MODEL_XML))
+    # Masses are explicit inertials: moving mass m_heli on the body, the yoke's own.
+    assert model.body("helicopter").mass[0] == pytest.approx(1.3872)
+    assert all(model.geom_contype == 0) and all(model.geom_conaffinity == 0)
+
+
+def test_random_voltages_raise_no_warning(rig):
+    twin = Twin(rig)
+    rng = np.random.default_rng(0)
+    p = rig.params
+    for _ in range(10_000):  # 10 s at 1 kHz
+        twin.step(
+            rng.uniform(-p.v_pitch_max, p.v_pitch_max), rng.uniform(-p.v_yaw_max, p.v_yaw_max)
+        )
+    assert twin.warnings() == {}
+    assert np.all(np.isfinite(twin.data.qpos))
+    assert p.pitch_min - 0.01 < twin.pitch < p.pitch_max + 0.01
+
+
+def test_rests_on_the_lower_stop(rig):
+    twin = Twin(rig)
+    for _ in range(3000):
+        twin.step(0.0, 0.0)
+    assert math.degrees(twin.pitch) == pytest.approx(-40.5, abs=0.01)
+    assert abs(twin.pitch_rate) < 1e-6
+    # Within one count of the encoders' zero: the stop is the power-up pose.
+    assert abs(twin.counts()[0]) <= 1
+
+
+def test_trim_voltages_hold_hover(rig):
+    twin = Twin(rig)
+    twin.reset(pitch=0.0)
+    vp, vy = twin.trim_voltages(0.0)
+    assert vp == pytest.approx(
+        rig.params.gravity_torque
+        / (rig.params.K_pp - rig.params.K_py * rig.params.K_yp / rig.params.K_yy)
+    )
+    for _ in range(1000):
+        twin.step(vp, vy)
+    assert abs(twin.pitch) < 1e-9
+    assert abs(twin.yaw_rate) < 1e-9
+
+
+def test_positive_voltages_turn_axes_positive(rig):
+    twin = Twin(rig)
+    twin.reset(pitch=-0.2)
+    vp, vy = twin.trim_voltages(-0.2)
+    for _ in range(200):
+        twin.step(vp + 2.0, vy)
+    assert twin.pitch > -0.2  # positive pitch voltage lifts the nose
+    twin.reset(pitch=-0.2)
+    for _ in range(200):
+        twin.step(vp, vy + 2.0)
+    assert twin.yaw_rate > 0  # positive yaw voltage turns yaw positive

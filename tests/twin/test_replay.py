@@ -1,0 +1,83 @@
+"""Open-loop replay: same as stepping the twin, initial pose from the file, clear errors."""
+
+import math
+
+import numpy as np
+import pytest
+
+from twin.errors import UserError
+from twin.logs import read_log
+from twin.replay import read_replay_input, replay
+from twin.sim import Twin
+
+
+def write_input(path, t, vp, vy, pitch=None):
+    cols = [t, vp, vy]
+    header = "t,v_pitch,v_yaw"
+    if pitch is not None:
+        cols += [pitch, np.zeros_like(t)]
+        header += ",pitch,yaw"
+    np.savetxt(path, np.c_[tuple(cols)], delimiter=",", header=header, comments="")
+    return path
+
+
+def test_replay_equals_stepping_the_twin(tmp_path, rig):
+    t = np.arange(0, 0.5, 0.01)
+    vp = 9 + np.sin(t * 10)
+    vy = 2 * np.cos(t * 7)
+    inp = read_replay_input(
+        write_input(tmp_path / "in.csv", t, vp, vy, pitch=np.full_like(t, -0.3))
+    )
+    replay(inp, tmp_path / "out.csv", rig)
+    log = read_log(tmp_path / "out.csv")
+    twin = Twin(rig)
+    twin.reset(pitch=-0.3)
+    for k in range(len(log)):
+        assert log["pitch_true"][k] == pytest.approx(twin.pitch, abs=1e-8)
+        assert log["pitch"][k] == pytest.approx(twin.measured()[0], abs=1e-8)
+        v = (
+            vp[min(int(k * twin.dt / 0.01 + 1e-9), len(t) - 1)],
+            vy[min(int(k * twin.dt / 0.01 + 1e-9), len(t) - 1)],
+        )
+        assert log["v_pitch"][k] == pytest.approx(v[0], abs=1e-7)
+        twin.step(*v)
+    assert len(log) == round(t[-1] / twin.dt) + 1
+
+
+def test_rest_pose_without_pose_columns(tmp_path, rig):
+    t = np.arange(0, 0.1, 0.01)
+    inp = read_replay_input(write_input(tmp_path / "in.csv", t, 0 * t, 0 * t))
+    replay(inp, tmp_path / "out.csv", rig)
+    log = read_log(tmp_path / "out.csv")
+    assert math.degrees(log["pitch_true"][0]) == pytest.approx(-40.5)
+
+
+def test_out_of_range_voltage_is_clipped_and_flagged(tmp_path, rig):
+    t = np.arange(0, 0.1, 0.01)
+    inp = read_replay_input(write_input(tmp_path / "in.csv", t, np.full_like(t, 40.0), 0 * t))
+    result = replay(inp, tmp_path / "out.csv", rig)
+    log = read_log(tmp_path / "out.csv")
+    assert result.clipped_periods == len(log)
+    assert log.metadata["clipped_periods"] == len(log)
+    assert np.all(log["v_pitch"] == 24.0)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("t,v_pitch\n0,1\n", "missing column"),
+        ("t,v_pitch,v_yaw\n0,1,nan\n", "column v_yaw is nan"),
+        ("t,v_pitch,v_yaw\n0,1,1\n0,1,1\n", "duplicated"),
+        ("t,v_pitch,v_yaw,pitch,yaw\n0,1,1,1.2,0\n", "first row: initial pitch"),
+    ],
+)
+def test_bad_replay_input(tmp_path, rig, text, message):
+    path = tmp_path / "in.csv"
+    path.write_text(text)
+    with pytest.raises(UserError, match=message):
+        replay(read_replay_input(path), tmp_path / "out.csv", rig)
+
+
+def test_missing_input_file(tmp_path):
+    with pytest.raises(UserError, match="file not found"):
+        read_replay_input(tmp_path / "none.csv")

@@ -1,0 +1,102 @@
+"""Benchmarks: cost of the twin's loops as ratios against raw ``mj_step`` in the same run.
+
+Timings on a shared machine are noisy, so each figure is the median of ``repeats`` runs and
+every loop is reported against a baseline measured in the same process a moment before:
+MuJoCo's own loop (``mujoco.rollout`` over the same control sequence, no Python per step).
+"""
+
+from __future__ import annotations
+
+import resource
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from twin.replay import ReplayInput, replay
+from twin.rig import Rig, load_rig
+from twin.sim import Twin
+
+__all__ = ["Benchmark", "bench_replay", "excitation", "raw_step_cost", "run_benchmarks"]
+
+Benchmark = Callable[[Rig, float, int], dict[str, Any]]
+
+
+def excitation(rig: Rig, duration: float) -> ReplayInput:
+    """A voltage profile that keeps the body off its stops: trim at -20 deg plus sines."""
+    twin = Twin(rig)
+    pitch0 = np.radians(-20.0)
+    vp0, _ = twin.trim_voltages(float(pitch0))
+    t = np.arange(0.0, duration, twin.dt)
+    vp = vp0 + 1.5 * np.sin(2 * np.pi * 0.3 * t) + 1.0 * np.sin(2 * np.pi * 1.1 * t)
+    vy = 3.0 * np.sin(2 * np.pi * 0.2 * t) + 2.0 * np.sin(2 * np.pi * 0.9 * t)
+    return ReplayInput(t=t, v_pitch=vp, v_yaw=vy, pitch0=float(pitch0), yaw0=0.0, source="bench")
+
+
+def _median_time(fn: Callable[[], Any], repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def raw_step_cost(rig: Rig, inp: ReplayInput, repeats: int) -> float:
+    """Seconds per control period of MuJoCo's own loop (rollout, no Python per step)."""
+    twin = Twin(rig)
+    twin.reset(pitch=inp.pitch0, yaw=inp.yaw0)
+    m, d = twin.model, twin.data
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    ctrl = np.repeat(np.c_[inp.v_pitch, inp.v_yaw], twin.substeps, axis=0)[None]
+    nstep = ctrl.shape[1]
+    out_state = np.empty((1, nstep, state.size))
+    out_sens = np.empty((1, nstep, m.nsensordata))
+    seconds = _median_time(
+        lambda: rollout.rollout(m, [d], state[None], ctrl, state=out_state, sensordata=out_sens),
+        repeats,
+    )
+    return seconds / len(inp.t)
+
+
+def bench_replay(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
+    """Open-loop replay (Twin.step per control period, encoders, log to CSV) vs raw mj_step."""
+    inp = excitation(rig, duration)
+    raw = raw_step_cost(rig, inp, repeats)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "replay.csv"
+        seconds = _median_time(lambda: replay(inp, out, rig), repeats)
+    per_step = seconds / len(inp.t)
+    return {
+        "name": "replay",
+        "control_steps": len(inp.t),
+        "raw_mj_step_us": raw * 1e6,
+        "per_control_step_us": per_step * 1e6,
+        "ratio": per_step / raw,
+        "target_ratio": 2.5,
+    }
+
+
+def run_benchmarks(
+    extra: list[Benchmark] | None = None, duration: float = 10.0, repeats: int = 3
+) -> dict[str, Any]:
+    """Run every benchmark; return a JSON-ready report."""
+    rig = load_rig()
+    results = [bench_replay(rig, duration, repeats)]
+    for bench in extra or []:
+        results.append(bench(rig, duration, repeats))
+    return {
+        "mujoco": mujoco.__version__,
+        "duration_s": duration,
+        "repeats": repeats,
+        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "results": results,
+    }

@@ -1,0 +1,284 @@
+"""Run logs: a CSV of samples and a JSON sidecar of metadata, written as the run goes.
+
+Columns (SI units, radians): ``t, pitch, yaw, pitch_ref, yaw_ref, v_pitch, v_yaw`` first
+(measured angles as the encoders give them, references, voltages as applied after limits),
+then any extras; a simulation log also carries the true state ``pitch_true, yaw_true,
+pitch_rate_true, yaw_rate_true``. ``run.csv`` has its metadata in ``run.json``.
+
+:class:`LogWriter` buffers rows in a numpy block and appends each full block to the file, so
+the cost per row is one array assignment; it flushes what it has on close, on an exception
+and on Ctrl-C, so an interrupted run keeps its log up to that point, and the sidecar says how
+the run ended.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import json
+import math
+import platform
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from twin.errors import UserError
+
+__all__ = [
+    "BASE_COLUMNS",
+    "SIM_COLUMNS",
+    "Log",
+    "LogWriter",
+    "read_log",
+    "sidecar_path",
+    "software_versions",
+]
+
+BASE_COLUMNS = ("t", "pitch", "yaw", "pitch_ref", "yaw_ref", "v_pitch", "v_yaw")
+SIM_COLUMNS = ("pitch_true", "yaw_true", "pitch_rate_true", "yaw_rate_true")
+# References may be NaN: an open-loop run has none.
+_NAN_ALLOWED = {"pitch_ref", "yaw_ref"}
+
+
+def sidecar_path(csv_path: str | Path) -> Path:
+    """The JSON sidecar beside a log: ``run.csv`` -> ``run.json``."""
+    return Path(csv_path).with_suffix(".json")
+
+
+def software_versions() -> dict[str, str]:
+    """Versions of Python and of the libraries a run depends on."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for name in ("helitwin", "mujoco", "numpy", "scipy", "control", "python-can", "cantools"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+class LogWriter:
+    """Write a log row by row; use as a context manager.
+
+    Parameters
+    ----------
+    path
+        The CSV file to write (its folder is created); the sidecar goes beside it.
+    extra_columns
+        Columns after :data:`BASE_COLUMNS`.
+    metadata
+        JSON-ready metadata for the sidecar (rig, source, controller, ...). ``start_time``,
+        ``software`` and ``columns`` are added.
+    block_rows
+        Rows buffered before they are appended to the file.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        extra_columns: Sequence[str] = (),
+        metadata: dict[str, Any] | None = None,
+        block_rows: int = 1000,
+    ) -> None:
+        self.path = Path(path)
+        self.columns = (*BASE_COLUMNS, *extra_columns)
+        if len(set(self.columns)) != len(self.columns):
+            raise ValueError(f"duplicate log columns in {self.columns}")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.metadata: dict[str, Any] = dict(metadata or {})
+        self.metadata.setdefault(
+            "start_time", _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
+        )
+        self.metadata.setdefault("software", software_versions())
+        self.metadata["columns"] = list(self.columns)
+        self.metadata["status"] = "running"
+        self._block = np.empty((block_rows, len(self.columns)))
+        self._n = 0
+        self.rows = 0
+        self._file = self.path.open("w", newline="")
+        self._file.write(",".join(self.columns) + "\n")
+        self._file.flush()
+        self._write_sidecar()
+
+    def append(self, row: Sequence[float]) -> None:
+        """Add one row (values in column order)."""
+        self._block[self._n] = row
+        self._n += 1
+        if self._n == len(self._block):
+            self.flush()
+
+    def extend(self, rows: np.ndarray) -> None:
+        """Add many rows at once ((n, ncolumns) array)."""
+        self.flush()
+        self._dump(np.asarray(rows, dtype=float))
+
+    def _dump(self, rows: np.ndarray) -> None:
+        if len(rows):
+            np.savetxt(self._file, rows, delimiter=",", fmt="%.9g")
+            self._file.flush()
+            self.rows += len(rows)
+
+    def flush(self) -> None:
+        """Append the buffered rows to the file."""
+        if self._n:
+            self._dump(self._block[: self._n])
+            self._n = 0
+
+    def update(self, **metadata: Any) -> None:
+        """Add or replace sidecar entries (written at close)."""
+        self.metadata.update(metadata)
+
+    def close(self, status: str = "complete") -> None:
+        """Flush, close the CSV and write the final sidecar with ``status``."""
+        if self._file.closed:
+            return
+        self.flush()
+        self._file.close()
+        self.metadata["status"] = status
+        self.metadata["rows"] = self.rows
+        self.metadata["end_time"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
+        self._write_sidecar()
+
+    def _write_sidecar(self) -> None:
+        text = json.dumps(_jsonable(self.metadata), indent=2, allow_nan=False)
+        sidecar_path(self.path).write_text(text + "\n")
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc_type is None:
+            self.close("complete")
+        elif issubclass(exc_type, KeyboardInterrupt):
+            self.close("interrupted: Ctrl-C")
+        else:
+            self.close(f"interrupted: {exc_type.__name__}: {exc}")
+
+
+def _jsonable(value: Any) -> Any:
+    """Metadata made JSON-safe: numpy scalars and arrays to Python, NaN/inf to None."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+@dataclass
+class Log:
+    """A log read back: columns as float arrays, and the sidecar's metadata."""
+
+    path: Path
+    columns: dict[str, np.ndarray]
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise UserError(f"{self.path}: no column {name!r}") from None
+
+    def __len__(self) -> int:
+        return len(self.columns["t"])
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times (s)."""
+        return self.columns["t"]
+
+
+def read_log(
+    path: str | Path,
+    required: Iterable[str] = BASE_COLUMNS,
+    nan_allowed: Iterable[str] = _NAN_ALLOWED,
+) -> Log:
+    """Read and check a log (or any CSV with a header row of column names).
+
+    Raises
+    ------
+    UserError
+        One line naming the file, the row or the column: a missing file, a missing column,
+        a row with the wrong number of fields (a truncated file), a value that is not a
+        number, NaN where it is not allowed, or times that do not increase.
+    """
+    path = Path(path)
+    try:
+        with path.open(newline="") as f:
+            rows = list(csv.reader(f))
+    except FileNotFoundError:
+        raise UserError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read ({exc})") from None
+    if not rows or not rows[0]:
+        raise UserError(f"{path}: empty file; expected a header row with {', '.join(required)}")
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise UserError(f"{path}: missing column(s) {', '.join(missing)} in header {header}")
+    if len(set(header)) != len(header):
+        raise UserError(f"{path}: duplicated column names in header {header}")
+    body = rows[1:]
+    if not body:
+        raise UserError(f"{path}: no data rows after the header")
+    data = np.empty((len(body), len(header)))
+    for i, row in enumerate(body, start=2):
+        if len(row) != len(header):
+            raise UserError(
+                f"{path}: row {i} has {len(row)} fields, expected {len(header)} "
+                "(truncated or malformed file)"
+            )
+        try:
+            data[i - 2] = [float(x) for x in row]
+        except ValueError:
+            bad = next(x for x in row if not _is_float(x))
+            raise UserError(f"{path}: row {i}: {bad!r} is not a number") from None
+    cols = {name: data[:, j].copy() for j, name in enumerate(header)}
+    allowed = set(nan_allowed)
+    for name, values in cols.items():
+        finite = np.isfinite(values)
+        if name not in allowed and not finite.all():
+            row = int(np.argmin(finite)) + 2
+            raise UserError(
+                f"{path}: row {row}: column {name} is {values[row - 2]}, expected a number"
+            )
+    t = cols.get("t")
+    if t is not None and len(t) > 1:
+        dt = np.diff(t)
+        if (dt <= 0).any():
+            row = int(np.argmax(dt <= 0)) + 3
+            kind = "duplicated" if dt[row - 3] == 0 else "decreasing"
+            raise UserError(f"{path}: row {row}: time {t[row - 2]} s is {kind}; t must increase")
+    meta: dict[str, Any] = {}
+    side = sidecar_path(path)
+    if side.exists():
+        try:
+            meta = json.loads(side.read_text())
+        except json.JSONDecodeError as exc:
+            raise UserError(f"{side}: sidecar is not valid JSON ({exc})") from None
+    return Log(path=path, columns=cols, metadata=meta)
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

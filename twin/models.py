@@ -1,0 +1,183 @@
+"""Analytic models of the 2 DOF helicopter, with references to shared/paper.tex.
+
+State ``x = [theta, psi, theta_dot, psi_dot]`` (rad, rad/s), inputs ``v = (V_p, V_y)`` (V) and
+external torques ``tau = (tau_theta, tau_psi)`` (N m). Each ``*_rhs`` returns ``dx/dt``.
+
+- :func:`paper_rhs`: the non-linear model, Eqs. (pitchgeneraleq) and (yawgeneraleq), with
+  Quanser's voltage-to-torque matrix ``T = [[K_pp, K_py], [K_yp, K_yy]] V``.
+- :func:`exact_rhs`: what the rigid body of ``mjcf/`` obeys: the same Lagrangian with the
+  centre of mass at ``(l, h)`` in the body frame, and the yaw-axis torques of both propellers
+  scaled by ``cos(theta)`` because they act about the tilted body axis. With ``h = 0`` it
+  differs from :func:`paper_rhs` only by that factor.
+- :func:`small_angle_rhs`: the published second-order small-angle model, Eqs.
+  (pitchsmalleq) and (yawsmalleq), as printed. Note: the printed equations approximate
+  ``cos(theta) sin(theta)`` in the centrifugal and Coriolis terms by ``1 - theta^2/2`` (they
+  drop the ``sin(theta)``), so they disagree with Eqs. (pitchgeneraleq), (yawgeneraleq) by
+  about ``m l^2 psi_dot^2`` whenever the yaw turns; ``tests/twin/test_models.py`` derives and
+  checks the bound.
+- :func:`refined_linear_rhs`: the refined linear part ``Zdot = A Z + C`` of Eq. (stateNL) is
+  in :mod:`controllers.stability` (pure math); :func:`state_nl` wraps it for a rig.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from twin.rig import RigParams
+
+__all__ = [
+    "exact_rhs",
+    "integrate",
+    "paper_rhs",
+    "small_angle_rhs",
+]
+
+Rhs = Callable[[Sequence[float], Sequence[float], RigParams, Sequence[float]], np.ndarray]
+
+
+def _torques(v: Sequence[float], p: RigParams) -> tuple[float, float]:
+    return p.K_pp * v[0] + p.K_py * v[1], p.K_yp * v[0] + p.K_yy * v[1]
+
+
+def paper_rhs(
+    x: Sequence[float], v: Sequence[float], p: RigParams, tau: Sequence[float] = (0.0, 0.0)
+) -> np.ndarray:
+    """Eqs. (pitchgeneraleq), (yawgeneraleq): the paper's non-linear model.
+
+    (J_p + m l^2) theta'' + B_p theta' = T_theta - m g l cos(theta)
+                                         - m l^2 cos(theta) sin(theta) psi'^2
+    (J_y + m l^2 cos^2(theta)) psi'' + B_y psi' = T_psi + 2 m l^2 cos(theta) sin(theta)
+                                                  theta' psi'
+    """
+    th, _, thd, psd = x
+    t_th, t_ps = _torques(v, p)
+    m, l, g = p.m_heli, p.l_cm, p.g
+    c, s = math.cos(th), math.sin(th)
+    thdd = (t_th + tau[0] - m * g * l * c - m * l**2 * c * s * psd**2 - p.B_p * thd) / (
+        p.J_eq_p + m * l**2
+    )
+    psdd = (t_ps + tau[1] + 2 * m * l**2 * c * s * thd * psd - p.B_y * psd) / (
+        p.J_eq_y + m * l**2 * c**2
+    )
+    return np.array([thd, psd, thdd, psdd])
+
+
+def exact_rhs(
+    x: Sequence[float], v: Sequence[float], p: RigParams, tau: Sequence[float] = (0.0, 0.0)
+) -> np.ndarray:
+    """The rigid body's equations (what MuJoCo integrates), from the Lagrangian.
+
+    With the centre of mass at ``(l, 0, h)`` in the body frame, its horizontal distance from
+    the yaw axis is ``rho = l cos(theta) - h sin(theta)`` and its height ``zeta = l sin(theta)
+    + h cos(theta)``. Then ``L = (J_p + m (l^2 + h^2)) theta'^2 / 2 + (J_y + m rho^2) psi'^2 / 2
+    - m g zeta`` and
+
+        (J_p + m (l^2 + h^2)) theta'' + B_p theta' = T_theta - m g rho - m rho zeta psi'^2
+        (J_y + m rho^2) psi'' + B_y psi' = cos(theta) T_psi + 2 m rho zeta theta' psi'
+
+    which for ``h = 0`` are Eqs. (pitchgeneraleq), (yawgeneraleq) except for the
+    ``cos(theta)`` on the propellers' yaw-axis torque ``T_psi = K_yp V_p + K_yy V_y``.
+    External torques act on the joints directly (no cos factor).
+    """
+    th, _, thd, psd = x
+    t_th, t_ps = _torques(v, p)
+    m, l, h, g = p.m_heli, p.l_cm, p.h_cm, p.g
+    c, s = math.cos(th), math.sin(th)
+    rho = l * c - h * s
+    zeta = l * s + h * c
+    thdd = (t_th + tau[0] - m * g * rho - m * rho * zeta * psd**2 - p.B_p * thd) / (
+        p.J_eq_p + m * (l**2 + h**2)
+    )
+    psdd = (c * t_ps + tau[1] + 2 * m * rho * zeta * thd * psd - p.B_y * psd) / (
+        p.J_eq_y + m * rho**2
+    )
+    return np.array([thd, psd, thdd, psdd])
+
+
+def small_angle_rhs(
+    x: Sequence[float], v: Sequence[float], p: RigParams, tau: Sequence[float] = (0.0, 0.0)
+) -> np.ndarray:
+    """Eqs. (pitchsmalleq), (yawsmalleq) as published (second-order small-angle model).
+
+    (J_p + m l^2) theta'' + B_p theta' = T_theta - m g l + m g l theta^2/2 - m l^2 psi'^2
+                                         + m l^2 theta^2 psi'^2 / 2
+    (J_y + m l^2) psi'' + B_y psi' = T_psi + 2 m l^2 (1 - theta^2/2) theta' psi'
+                                     + m l^2 theta^2 psi''
+
+    The last term holds psi'' itself; it is moved to the left-hand side before solving.
+    """
+    th, _, thd, psd = x
+    t_th, t_ps = _torques(v, p)
+    m, l, g = p.m_heli, p.l_cm, p.g
+    ml2 = m * l**2
+    thdd = (
+        t_th
+        + tau[0]
+        - m * g * l
+        + m * g * l * th**2 / 2
+        - ml2 * psd**2
+        + ml2 * th**2 * psd**2 / 2
+        - p.B_p * thd
+    ) / (p.J_eq_p + ml2)
+    psdd = (t_ps + tau[1] + 2 * ml2 * (1 - th**2 / 2) * thd * psd - p.B_y * psd) / (
+        p.J_eq_y + ml2 - ml2 * th**2
+    )
+    return np.array([thd, psd, thdd, psdd])
+
+
+def integrate(
+    rhs: Rhs,
+    p: RigParams,
+    x0: Sequence[float],
+    times: np.ndarray,
+    voltages: np.ndarray,
+    torques: np.ndarray | None = None,
+    rtol: float = 1e-11,
+    atol: float = 1e-12,
+) -> np.ndarray:
+    """Integrate a model with inputs held constant between ``times`` (zero-order hold).
+
+    Parameters
+    ----------
+    rhs
+        One of the ``*_rhs`` functions.
+    p
+        Rig parameters.
+    x0
+        Initial state [theta, psi, theta', psi'] (rad, rad/s).
+    times
+        Sample times (s), increasing; input k is held on [times[k], times[k+1]).
+    voltages
+        (len(times), 2) array of (V_p, V_y) in volts.
+    torques
+        Optional (len(times), 2) array of external torques (N m).
+    rtol, atol
+        Tolerances of scipy's DOP853.
+
+    Returns
+    -------
+    numpy.ndarray
+        (len(times), 4) states at ``times`` (state k is before input k is applied).
+    """
+    x = np.asarray(x0, dtype=float)
+    out = np.empty((len(times), 4))
+    out[0] = x
+    zero = np.zeros(2)
+    for k in range(len(times) - 1):
+        v = voltages[k]
+        tau = zero if torques is None else torques[k]
+        sol = solve_ivp(
+            lambda _t, y, v=v, tau=tau: rhs(y, v, p, tau),
+            (times[k], times[k + 1]),
+            x,
+            method="DOP853",
+            rtol=rtol,
+            atol=atol,
+        )
+        x = sol.y[:, -1]
+        out[k + 1] = x
+    return out

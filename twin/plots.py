@@ -1,0 +1,80 @@
+"""Figures of runs, as PNG files (matplotlib, no screen needed).
+
+Angles are plotted in degrees, as the axis labels say; logs hold radians.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from twin.logs import Log
+
+__all__ = ["plot_axis", "plot_overview", "plot_voltages"]
+
+
+def _axis(ax: plt.Axes, log: Log, name: str, label: str) -> None:
+    t = log.t
+    ax.plot(t, np.degrees(log[name]), label=f"{label} (measured)", lw=1.2)
+    ref = log[f"{name}_ref"]
+    if np.isfinite(ref).any():
+        ax.plot(t, np.degrees(ref), "--", label=f"{label} reference", lw=1.0, color="k")
+    true = log.columns.get(f"{name}_true")
+    if true is not None:
+        ax.plot(t, np.degrees(true), ":", label=f"{label} (true)", lw=1.0)
+    ax.set_ylabel(f"{label} (deg)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+
+
+def plot_axis(log: Log, name: str, out: str | Path, title: str = "") -> Path:
+    """Reference vs actual for one axis (``"pitch"`` or ``"yaw"``), like the paper's figures."""
+    fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
+    _axis(ax, log, name, name)
+    ax.set_xlabel("time (s)")
+    ax.set_title(title or f"{name}: reference vs actual")
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return Path(out)
+
+
+def plot_voltages(log: Log, out: str | Path, limits: tuple[float, float] | None = None) -> Path:
+    """Both motor voltages against time, with the limits dashed."""
+    fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
+    ax.plot(log.t, log["v_pitch"], label="pitch motor", lw=1.0)
+    ax.plot(log.t, log["v_yaw"], label="yaw motor", lw=1.0)
+    if limits:
+        for v, c in ((limits[0], "C0"), (limits[1], "C1")):
+            ax.axhline(v, ls="--", lw=0.8, color=c)
+            ax.axhline(-v, ls="--", lw=0.8, color=c)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("voltage (V)")
+    ax.set_title("motor voltages")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return Path(out)
+
+
+def plot_overview(log: Log, out: str | Path, title: str = "") -> Path:
+    """Pitch, yaw and voltages stacked on one time axis."""
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True, constrained_layout=True)
+    _axis(axes[0], log, "pitch", "pitch")
+    _axis(axes[1], log, "yaw", "yaw")
+    axes[2].plot(log.t, log["v_pitch"], label="pitch motor", lw=1.0)
+    axes[2].plot(log.t, log["v_yaw"], label="yaw motor", lw=1.0)
+    axes[2].set_ylabel("voltage (V)")
+    axes[2].set_xlabel("time (s)")
+    axes[2].grid(True, alpha=0.3)
+    axes[2].legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return Path(out)

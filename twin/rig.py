@@ -1,0 +1,495 @@
+"""Rig configurations: a TOML file that describes one helicopter rig, applied to the MJCF.
+
+The MJCF model (``mjcf/quanser_2dof.xml``) is the home of the Quanser reference values. A rig
+config names the parameters in which a user's rig differs; :func:`load_rig` edits the model
+through :class:`mujoco.MjSpec` and compiles it, and :class:`RigParams` reads every parameter
+back from the compiled model. No parameter is typed a second time in Python.
+
+A config file looks like this (every key optional except ``rig.name``; SI units, radians)::
+
+    [rig]
+    name = "lab bench 3"
+    locked_axis = "none"      # "none", "pitch" (yaw-only rig) or "yaw" (pitch-only rig)
+
+    [body]
+    J_eq_p = 0.0384           # kg m^2, pitch inertia of the moving body about its centre of mass
+    m_heli = 1.3872           # kg
+
+    [propellers]
+    K_pp = 0.204              # N m/V
+
+``helitwin rig --toml`` prints a config that names every parameter with its current value.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mjcf import MODEL_XML
+from twin.errors import UserError
+
+__all__ = [
+    "PARAMETERS",
+    "Param",
+    "Rig",
+    "RigParams",
+    "load_rig",
+    "rig_to_toml",
+]
+
+INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+LOCKABLE = ("none", "pitch", "yaw")
+
+# Share of J_eq_p given to the body's I_xx = I_zz (the rest of J_eq_y sits in the yoke). Any
+# split reproduces the paper's model; I_xx = I_zz = J_eq_p keeps the body's inertia a sphere.
+_BODY_ROLL_SHARE = 1.0
+
+
+@dataclass(frozen=True)
+class Param:
+    """One rig parameter: where it lives in a config file, its unit and its valid range."""
+
+    section: str
+    kind: type
+    unit: str
+    doc: str
+    check: Callable[[Any], str | None] = lambda v: None
+
+
+def _positive(v: float) -> str | None:
+    return None if v > 0 else "a positive number"
+
+
+def _non_negative(v: float) -> str | None:
+    return None if v >= 0 else "a number >= 0"
+
+
+def _finite(v: float) -> str | None:
+    return None if math.isfinite(v) else "a finite number"
+
+
+def _sign(v: int) -> str | None:
+    return None if v in (1, -1) else "+1 or -1"
+
+
+def _one_of(options: tuple[str, ...]) -> Callable[[str], str | None]:
+    return lambda v: None if v in options else "one of " + ", ".join(repr(o) for o in options)
+
+
+PARAMETERS: dict[str, Param] = {
+    "name": Param("rig", str, "", "a name for the rig, for logs and reports"),
+    "locked_axis": Param(
+        "rig",
+        str,
+        "",
+        "axis held fixed: 'none', 'pitch' (yaw-only rig) or 'yaw' (pitch-only rig)",
+        _one_of(LOCKABLE),
+    ),
+    "J_eq_p": Param("body", float, "kg m^2", "pitch inertia of the body about its CoM", _positive),
+    "J_eq_y": Param("body", float, "kg m^2", "yaw inertia without the m l^2 cos^2 term", _positive),
+    "m_heli": Param("body", float, "kg", "moving mass of the helicopter body", _positive),
+    "l_cm": Param("body", float, "m", "CoM distance from the pitch axis along the boom", _finite),
+    "h_cm": Param("body", float, "m", "CoM height above the pitch axis (negative: below)", _finite),
+    "B_p": Param("body", float, "N m s/rad", "viscous damping about the pitch axis", _non_negative),
+    "B_y": Param("body", float, "N m s/rad", "viscous damping about the yaw axis", _non_negative),
+    "K_pp": Param("propellers", float, "N m/V", "pitch torque per pitch-motor volt", _positive),
+    "K_yy": Param("propellers", float, "N m/V", "yaw torque per yaw-motor volt", _positive),
+    "K_py": Param("propellers", float, "N m/V", "pitch torque per yaw-motor volt", _non_negative),
+    "K_yp": Param("propellers", float, "N m/V", "yaw torque per pitch-motor volt", _non_negative),
+    "r_p": Param("propellers", float, "m", "pitch rotor arm from the pitch axis", _positive),
+    "r_y": Param("propellers", float, "m", "yaw rotor arm from the pitch axis", _positive),
+    "v_pitch_max": Param("limits", float, "V", "pitch motor voltage limit (+-)", _positive),
+    "v_yaw_max": Param("limits", float, "V", "yaw motor voltage limit (+-)", _positive),
+    "pitch_min": Param("limits", float, "rad", "lower pitch hardware stop (rest pose)", _finite),
+    "pitch_max": Param("limits", float, "rad", "upper pitch hardware stop", _finite),
+    "pitch_cpr": Param("encoders", int, "counts/rev", "pitch encoder counts per rev", _positive),
+    "yaw_cpr": Param("encoders", int, "counts/rev", "yaw encoder counts per rev", _positive),
+    "pitch_sign": Param("encoders", int, "", "pitch encoder direction, +1 or -1", _sign),
+    "yaw_sign": Param("encoders", int, "", "yaw encoder direction, +1 or -1", _sign),
+    "control_rate": Param("timing", float, "Hz", "control loop rate", _positive),
+    "timestep": Param("timing", float, "s", "physics step (divides the control period)", _positive),
+    "integrator": Param("timing", str, "", "MuJoCo integrator", _one_of(tuple(INTEGRATORS))),
+    "motor_lag": Param(
+        "actuators", float, "s", "first-order motor time constant, 0 = off", _non_negative
+    ),
+    "input_delay": Param("actuators", float, "s", "pure input delay, 0 = off", _non_negative),
+}
+SECTIONS = tuple(dict.fromkeys(p.section for p in PARAMETERS.values()))
+
+
+@dataclass(frozen=True)
+class RigParams:
+    """Every parameter of a rig, read back from its compiled MuJoCo model (SI units, radians).
+
+    Attributes follow :data:`PARAMETERS`; ``g`` is the gravity magnitude (m/s^2) of the model.
+    """
+
+    name: str
+    locked_axis: str
+    J_eq_p: float
+    J_eq_y: float
+    m_heli: float
+    l_cm: float
+    h_cm: float
+    B_p: float
+    B_y: float
+    K_pp: float
+    K_yy: float
+    K_py: float
+    K_yp: float
+    r_p: float
+    r_y: float
+    v_pitch_max: float
+    v_yaw_max: float
+    pitch_min: float
+    pitch_max: float
+    pitch_cpr: int
+    yaw_cpr: int
+    pitch_sign: int
+    yaw_sign: int
+    control_rate: float
+    timestep: float
+    integrator: str
+    motor_lag: float
+    input_delay: float
+    g: float
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> RigParams:
+        """Read the parameters of a model compiled from the helitwin MJCF."""
+        heli = model.body("helicopter")
+        yoke = model.body("yaw_yoke")
+        pm, ym = model.actuator("pitch_motor"), model.actuator("yaw_motor")
+        r_p = float(abs(model.site("pitch_thrust").pos[0]))
+        r_y = float(abs(model.site("yaw_thrust").pos[0]))
+        joints = {model.joint(i).name for i in range(model.njnt)}
+        locked = "none" if joints >= {"pitch", "yaw"} else ("yaw" if "pitch" in joints else "pitch")
+        pitch_range = (
+            _locked_range(model, "pitch") if "pitch" not in joints else model.joint("pitch").range
+        )
+        lag = float(pm.dynprm[0]) if pm.dyntype[0] == mujoco.mjtDyn.mjDYN_FILTEREXACT else 0.0
+        names = {v: k for k, v in INTEGRATORS.items()}
+
+        def numeric(key: str) -> float:
+            return float(model.numeric(key).data[0])
+
+        return cls(
+            name=model.names[: model.names.index(b"\0")].decode() if model.names else "",
+            locked_axis=locked,
+            J_eq_p=float(heli.inertia[1]),
+            J_eq_y=float(yoke.inertia[2] + heli.inertia[2]),
+            m_heli=float(heli.mass[0]),
+            l_cm=float(heli.ipos[0]),
+            h_cm=float(heli.ipos[2]),
+            B_p=_dof_damping(model, "pitch"),
+            B_y=_dof_damping(model, "yaw"),
+            K_pp=float(pm.gear[2]) * r_p,
+            K_yy=float(ym.gear[2]) * r_y,
+            K_py=float(ym.gear[5]),
+            K_yp=float(pm.gear[5]),
+            r_p=r_p,
+            r_y=r_y,
+            v_pitch_max=float(pm.ctrlrange[1]),
+            v_yaw_max=float(ym.ctrlrange[1]),
+            pitch_min=float(pitch_range[0]),
+            pitch_max=float(pitch_range[1]),
+            pitch_cpr=round(numeric("pitch_encoder_cpr")),
+            yaw_cpr=round(numeric("yaw_encoder_cpr")),
+            pitch_sign=round(numeric("pitch_encoder_sign")),
+            yaw_sign=round(numeric("yaw_encoder_sign")),
+            control_rate=numeric("control_rate"),
+            timestep=float(model.opt.timestep),
+            integrator=names[mujoco.mjtIntegrator(model.opt.integrator)],
+            motor_lag=lag,
+            input_delay=float(model.actuator_delay[pm.id]),
+            g=float(np.linalg.norm(model.opt.gravity)),
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        """The parameters as a plain dict (JSON- and TOML-ready)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    # Derived quantities of the paper's model, in one place.
+    @property
+    def pitch_inertia(self) -> float:
+        """Total pitch inertia J_eq_p + m (l^2 + h^2) (kg m^2), Eq. (pitchsmalleq)."""
+        return self.J_eq_p + self.m_heli * (self.l_cm**2 + self.h_cm**2)
+
+    @property
+    def yaw_inertia(self) -> float:
+        """Yaw inertia at theta = 0, J_eq_y + m l^2 (kg m^2), Eq. (yawsmalleq)."""
+        return self.J_eq_y + self.m_heli * self.l_cm**2
+
+    @property
+    def gravity_torque(self) -> float:
+        """m g l (N m): the gravity torque about the pitch axis with the boom level."""
+        return self.m_heli * self.g * self.l_cm
+
+    @property
+    def torque_matrix(self) -> np.ndarray:
+        """Quanser's voltage-to-torque matrix [[K_pp, K_py], [K_yp, K_yy]] (N m/V)."""
+        return np.array([[self.K_pp, self.K_py], [self.K_yp, self.K_yy]])
+
+    @property
+    def control_period(self) -> float:
+        """Control period 1/control_rate (s)."""
+        return 1.0 / self.control_rate
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period."""
+        return round(self.control_period / self.timestep)
+
+
+def _locked_range(model: mujoco.MjModel, joint: str) -> tuple[float, float]:
+    key = f"locked_{joint}_range"
+    data = model.numeric(key).data
+    return float(data[0]), float(data[1])
+
+
+def _dof_damping(model: mujoco.MjModel, joint: str) -> float:
+    try:
+        return float(model.dof_damping[model.joint(joint).dofadr[0]])
+    except KeyError:
+        return float(model.numeric(f"locked_{joint}_damping").data[0])
+
+
+@dataclass
+class Rig:
+    """A compiled rig: its MuJoCo model, its parameters and where its config came from."""
+
+    model: mujoco.MjModel
+    params: RigParams
+    source: str
+    overrides: dict[str, Any]
+
+    def metadata(self) -> dict[str, Any]:
+        """The rig in full, for a log's sidecar."""
+        return {"source": self.source, "overrides": self.overrides, "params": self.params.as_dict()}
+
+
+def _parse_file(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise UserError(f"{path}: rig config not found") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read rig config ({exc.strerror})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: not valid TOML ({exc})") from None
+
+
+def _flatten(doc: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """Check sections, keys and types of a parsed config; return {name: value}."""
+    out: dict[str, Any] = {}
+    for section, table in doc.items():
+        if section not in SECTIONS:
+            raise UserError(
+                f"{where}: unknown section [{section}]; expected one of "
+                + ", ".join(f"[{s}]" for s in SECTIONS)
+            )
+        if not isinstance(table, dict):
+            raise UserError(f"{where}: [{section}] must be a table of keys")
+        for key, value in table.items():
+            param = PARAMETERS.get(key)
+            if param is None or param.section != section:
+                known = [k for k, p in PARAMETERS.items() if p.section == section]
+                raise UserError(
+                    f"{where}: unknown key {section}.{key}; [{section}] takes " + ", ".join(known)
+                )
+            out[key] = _coerce(value, param, f"{where}: {section}.{key}")
+    if "name" not in out:
+        raise UserError(f"{where}: missing value rig.name (a string naming the rig)")
+    return out
+
+
+def _coerce(value: Any, param: Param, field: str) -> Any:
+    if param.kind is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise UserError(f"{field} must be a number ({param.unit}), got {value!r}")
+        value = float(value)
+    elif param.kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise UserError(f"{field} must be an integer, got {value!r}")
+    elif not isinstance(value, str):
+        raise UserError(f"{field} must be a string, got {value!r}")
+    problem = param.check(value)
+    if problem:
+        unit = f" ({param.unit})" if param.unit else ""
+        raise UserError(f"{field} must be {problem}{unit}, got {value!r}")
+    return value
+
+
+def _check_consistency(p: Mapping[str, Any], where: str) -> None:
+    if p["pitch_min"] >= p["pitch_max"]:
+        raise UserError(f"{where}: limits.pitch_min must be below limits.pitch_max")
+    if not (-math.pi / 2 < p["pitch_min"] and p["pitch_max"] < math.pi / 2):
+        raise UserError(f"{where}: pitch stops must lie within (-pi/2, pi/2) rad")
+    roll = _BODY_ROLL_SHARE * p["J_eq_p"]
+    if p["J_eq_y"] <= roll:
+        raise UserError(
+            f"{where}: inconsistent inertia: body.J_eq_y ({p['J_eq_y']} kg m^2) must exceed "
+            f"the body's own yaw inertia I_zz = J_eq_p = {roll} kg m^2 (the yoke's share must "
+            "be positive)"
+        )
+    ratio = p["control_rate"] * p["timestep"]
+    n = round(1.0 / ratio)
+    if n < 1 or abs(n * ratio - 1.0) > 1e-9:
+        raise UserError(
+            f"{where}: timing.timestep ({p['timestep']} s) must divide the control period "
+            f"1/control_rate ({1.0 / p['control_rate']} s) into a whole number of steps"
+        )
+
+
+def _apply(spec: mujoco.MjSpec, p: Mapping[str, Any]) -> None:
+    """Write every parameter into the spec (the inverse of RigParams.from_model)."""
+    spec.modelname = p["name"]
+    heli = spec.body("helicopter")
+    yoke = spec.body("yaw_yoke")
+    roll = _BODY_ROLL_SHARE * p["J_eq_p"]
+    heli.mass = p["m_heli"]
+    heli.ipos = [p["l_cm"], 0.0, p["h_cm"]]
+    heli.inertia = [roll, p["J_eq_p"], roll]
+    yoke_izz = p["J_eq_y"] - roll
+    yoke.inertia = [yoke_izz / 2, yoke_izz / 2, yoke_izz]
+    spec.joint("pitch").damping[0] = p["B_p"]
+    spec.joint("yaw").damping[0] = p["B_y"]
+    spec.joint("pitch").range = [p["pitch_min"], p["pitch_max"]]
+    spec.site("pitch_thrust").pos = [p["r_p"], 0.0, 0.0]
+    spec.site("yaw_thrust").pos = [-p["r_y"], 0.0, 0.0]
+    for name, gain, reaction, vmax in (
+        ("pitch_motor", p["K_pp"] / p["r_p"], p["K_yp"], p["v_pitch_max"]),
+        ("yaw_motor", p["K_yy"] / p["r_y"], p["K_py"], p["v_yaw_max"]),
+    ):
+        act = spec.actuator(name)
+        act.gear = [0.0, 0.0, gain, 0.0, 0.0, reaction]
+        act.ctrlrange = [-vmax, vmax]
+        if p["motor_lag"] > 0:
+            act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+            act.dynprm[0] = p["motor_lag"]
+            act.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        else:
+            act.dyntype = mujoco.mjtDyn.mjDYN_NONE
+        if p["input_delay"] > 0:
+            act.delay = p["input_delay"]
+            act.nsample = math.ceil(p["input_delay"] / p["timestep"] - 1e-9) + 2
+        else:
+            act.delay = 0.0
+            act.nsample = 0
+    for key, value in (
+        ("control_rate", p["control_rate"]),
+        ("pitch_encoder_cpr", p["pitch_cpr"]),
+        ("yaw_encoder_cpr", p["yaw_cpr"]),
+        ("pitch_encoder_sign", p["pitch_sign"]),
+        ("yaw_encoder_sign", p["yaw_sign"]),
+    ):
+        spec.numeric(key).data = [float(value)]
+    spec.option.timestep = p["timestep"]
+    spec.option.integrator = INTEGRATORS[p["integrator"]]
+    if p["locked_axis"] != "none":
+        _lock(spec, p["locked_axis"])
+
+
+def _lock(spec: mujoco.MjSpec, axis: str) -> None:
+    """Remove a joint so that its body is welded at angle 0; keep its facts as numerics."""
+    joint = spec.joint(axis)
+    if axis == "pitch":
+        spec.add_numeric(name="locked_pitch_range", data=list(joint.range))
+    spec.add_numeric(name=f"locked_{axis}_damping", data=[float(joint.damping[0])])
+    for sensor in list(spec.sensors):
+        if sensor.objname == axis:
+            spec.delete(sensor)
+    spec.delete(joint)
+    for key in spec.keys:
+        key.qpos = [q for i, q in enumerate(key.qpos) if i != (1 if axis == "pitch" else 0)]
+
+
+def _base_values() -> dict[str, Any]:
+    return RigParams.from_model(mujoco.MjModel.from_xml_path(str(MODEL_XML))).as_dict()
+
+
+def load_rig(config: str | Path | Mapping[str, Any] | None = None, **overrides: Any) -> Rig:
+    """Load a rig: the MJCF reference model, edited by a config file and keyword overrides.
+
+    Parameters
+    ----------
+    config
+        Path to a TOML rig config, an already parsed mapping of the same shape, or None for the
+        Quanser 2 DOF Helicopter reference (the MJCF as it is).
+    **overrides
+        Parameters by name (see :data:`PARAMETERS`), applied after the config, in SI units.
+
+    Returns
+    -------
+    Rig
+        The compiled model and its parameters.
+
+    Raises
+    ------
+    UserError
+        One line naming the file and field, for an unknown key, a missing value, a wrong type,
+        an out-of-range value or an inconsistent set of inertias.
+    """
+    if config is None:
+        where, values, source = "rig", {}, "quanser_2dof (MJCF reference)"
+    elif isinstance(config, Mapping):
+        where, source = "rig config", "mapping"
+        values = _flatten(config, where)
+    else:
+        path = Path(config)
+        where, source = str(path), str(path)
+        values = _flatten(_parse_file(path), where)
+    for key, value in overrides.items():
+        if key not in PARAMETERS:
+            raise UserError(f"unknown rig parameter {key!r}; known: " + ", ".join(PARAMETERS))
+        values[key] = _coerce(value, PARAMETERS[key], f"{where}: {key}")
+    params = _base_values()
+    params.pop("g")
+    params.update(values)
+    if config is None and "name" not in values:
+        params["name"] = "quanser_2dof"
+    _check_consistency(params, where)
+    spec = mujoco.MjSpec.from_file(str(MODEL_XML))
+    _apply(spec, params)
+    try:
+        model = spec.compile()
+    except ValueError as exc:  # MuJoCo's compiler names the element
+        raise UserError(f"{where}: MuJoCo rejected the rig ({exc})") from None
+    return Rig(model=model, params=RigParams.from_model(model), source=source, overrides=values)
+
+
+def rig_to_toml(params: RigParams) -> str:
+    """A rig config in TOML that names every parameter with its value and unit."""
+    lines = [f"# helitwin rig config: {params.name}", "# SI units, angles in radians."]
+    values = params.as_dict()
+    for section in SECTIONS:
+        lines.append(f"\n[{section}]")
+        for key, param in PARAMETERS.items():
+            if param.section != section:
+                continue
+            value = values[key]
+            if isinstance(value, str):
+                text = f'"{value}"'
+            elif isinstance(value, float):
+                text = f"{value:.15g}"
+                text = text if any(c in text for c in ".en") else text + ".0"
+            else:
+                text = str(value)
+            unit = f" [{param.unit}]" if param.unit else ""
+            lines.append(f"{key} = {text}  # {param.doc}{unit}")
+    return "\n".join(lines) + "\n"

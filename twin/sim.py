@@ -1,0 +1,217 @@
+"""The simulation core: a rig's MuJoCo model stepped at the control period, read by encoders.
+
+:class:`Twin` holds one ``MjModel``/``MjData`` pair. ``step(v_pitch, v_yaw)`` applies motor
+voltages (clipped to the rig's limits) for one control period (``substeps`` physics steps),
+with optional external torques from a :class:`twin.disturbance.Disturbance`; ``counts()``
+reads the incremental encoders as integer counts and ``measured()`` turns them into radians
+with :mod:`twin.calibration`, the function the rig drivers use too.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from twin.calibration import EncoderCalibration, angle_to_counts
+from twin.errors import UserError
+from twin.rig import Rig, RigParams, load_rig
+
+__all__ = ["Disturbance", "Twin"]
+
+# A disturbance maps time (s) to external torques (N m) on (pitch, yaw).
+Disturbance = Callable[[float], tuple[float, float]]
+
+
+class Twin:
+    """A helicopter rig simulated in MuJoCo, stepped at its control period.
+
+    Parameters
+    ----------
+    rig
+        A compiled rig (:func:`twin.rig.load_rig`); the Quanser reference if None.
+    encoder_noise
+        Standard deviation (rad) of Gaussian noise added to the true angles before the
+        encoders quantise them; 0 for ideal encoders.
+    seed
+        Seed of the noise generator: the same seed gives the same readings.
+    disturbance
+        External torques (N m) on pitch and yaw as a function of time (s), or None.
+    """
+
+    def __init__(
+        self,
+        rig: Rig | None = None,
+        *,
+        encoder_noise: float = 0.0,
+        seed: int = 0,
+        disturbance: Disturbance | None = None,
+    ) -> None:
+        if encoder_noise < 0 or not math.isfinite(encoder_noise):
+            raise UserError(f"encoder noise must be a finite number >= 0 rad, got {encoder_noise}")
+        self.rig = rig if rig is not None else load_rig()
+        self.params: RigParams = self.rig.params
+        self.model = self.rig.model
+        self.data = mujoco.MjData(self.model)
+        self.calibration = EncoderCalibration.from_params(self.params)
+        self.encoder_noise = float(encoder_noise)
+        self.disturbance = disturbance
+        self.seed = seed
+        self._rng = random.Random(seed)
+        self.dt = self.params.control_period
+        self.substeps = self.params.substeps
+        self._vmax = (self.params.v_pitch_max, self.params.v_yaw_max)
+        self._qadr = {j: self._address(j, "jnt_qposadr") for j in ("pitch", "yaw")}
+        self._vadr = {j: self._address(j, "jnt_dofadr") for j in ("pitch", "yaw")}
+        self.reset()
+
+    def _address(self, joint: str, table: str) -> int | None:
+        try:
+            return int(getattr(self.model, table)[self.model.joint(joint).id])
+        except KeyError:  # the axis is locked: its joint was removed
+            return None
+
+    # -- state -------------------------------------------------------------------------------
+    def reset(
+        self,
+        pitch: float | None = None,
+        yaw: float = 0.0,
+        pitch_rate: float = 0.0,
+        yaw_rate: float = 0.0,
+    ) -> None:
+        """Start a run at time 0 from a pose (rad) and rates (rad/s).
+
+        The encoders are zeroed at the power-up rest pose (the lower stop, yaw 0) whatever the
+        initial pose, as on the rig; ``pitch=None`` starts on the lower stop.
+        """
+        mujoco.mj_resetData(self.model, self.data)
+        p = self.params
+        pitch = p.pitch_min if pitch is None else float(pitch)
+        if not p.pitch_min - 1e-9 <= pitch <= p.pitch_max + 1e-9:
+            raise UserError(
+                f"initial pitch {math.degrees(pitch):.2f} deg is outside the stops "
+                f"[{math.degrees(p.pitch_min):.2f}, {math.degrees(p.pitch_max):.2f}] deg"
+            )
+        for joint, q, v in (("pitch", pitch, pitch_rate), ("yaw", yaw, yaw_rate)):
+            if self._qadr[joint] is not None:
+                self.data.qpos[self._qadr[joint]] = q
+                self.data.qvel[self._vadr[joint]] = v
+        self._rng.seed(self.seed)
+        self.clipped = False
+        self.applied = (0.0, 0.0)
+        mujoco.mj_forward(self.model, self.data)
+        # Views into MjData, cached: each attribute access on MjData builds a new array.
+        self._ctrl = self.data.ctrl
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._qfrc = self.data.qfrc_applied
+
+    @property
+    def time(self) -> float:
+        """Simulated time (s) since reset."""
+        return float(self.data.time)
+
+    def _q(self, joint: str) -> float:
+        adr = self._qadr[joint]
+        return 0.0 if adr is None else float(self._qpos[adr])
+
+    def _v(self, joint: str) -> float:
+        adr = self._vadr[joint]
+        return 0.0 if adr is None else float(self._qvel[adr])
+
+    @property
+    def pitch(self) -> float:
+        """True pitch angle (rad), positive nose up."""
+        return self._q("pitch")
+
+    @property
+    def yaw(self) -> float:
+        """True yaw angle (rad)."""
+        return self._q("yaw")
+
+    @property
+    def pitch_rate(self) -> float:
+        """True pitch rate (rad/s)."""
+        return self._v("pitch")
+
+    @property
+    def yaw_rate(self) -> float:
+        """True yaw rate (rad/s)."""
+        return self._v("yaw")
+
+    def true_state(self) -> tuple[float, float, float, float]:
+        """(pitch, yaw, pitch_rate, yaw_rate) in rad and rad/s."""
+        return self.pitch, self.yaw, self.pitch_rate, self.yaw_rate
+
+    # -- sensors -----------------------------------------------------------------------------
+    def counts(self) -> tuple[int, int]:
+        """Encoder counts (pitch, yaw) since power-up, with the configured noise."""
+        c = self.calibration
+        pitch, yaw = self.pitch, self.yaw
+        if self.encoder_noise > 0:
+            pitch += self._rng.gauss(0.0, self.encoder_noise)
+            yaw += self._rng.gauss(0.0, self.encoder_noise)
+        return (
+            angle_to_counts(pitch, c.pitch_cpr, c.pitch_sign, c.pitch_zero),
+            angle_to_counts(yaw, c.yaw_cpr, c.yaw_sign, c.yaw_zero),
+        )
+
+    def measured(self) -> tuple[float, float]:
+        """(pitch, yaw) in radians as the encoders report them."""
+        return self.calibration.angles(*self.counts())
+
+    # -- actuation ---------------------------------------------------------------------------
+    def step(self, v_pitch: float, v_yaw: float) -> tuple[float, float]:
+        """Apply voltages (V) for one control period; return the voltages actually applied.
+
+        Voltages beyond the rig's limits are clipped (``self.clipped`` says so). NaN is
+        refused: a controller that produces it must not reach the motors.
+        """
+        vp_max, vy_max = self._vmax
+        if v_pitch != v_pitch or v_yaw != v_yaw:  # NaN check without a function call
+            raise ValueError("voltage command is NaN")
+        vp = vp_max if v_pitch > vp_max else (-vp_max if v_pitch < -vp_max else v_pitch)
+        vy = vy_max if v_yaw > vy_max else (-vy_max if v_yaw < -vy_max else v_yaw)
+        self.clipped = vp != v_pitch or vy != v_yaw
+        ctrl = self._ctrl
+        ctrl[0] = vp
+        ctrl[1] = vy
+        if self.disturbance is not None:
+            self._apply_disturbance(self.time)
+        if self.substeps == 1:
+            mujoco.mj_step(self.model, self.data)
+        else:
+            mujoco.mj_step(self.model, self.data, self.substeps)
+        self.applied = (vp, vy)
+        return vp, vy
+
+    def _apply_disturbance(self, t: float) -> None:
+        assert self.disturbance is not None
+        tau = self.disturbance(t)
+        for joint, value in zip(("pitch", "yaw"), tau, strict=True):
+            adr = self._vadr[joint]
+            if adr is not None:
+                self._qfrc[adr] = value
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised since reset, by name (empty when there were none)."""
+        return {
+            mujoco.mjtWarning(i).name: int(w.number)
+            for i, w in enumerate(self.data.warning)
+            if w.number
+        }
+
+    def trim_voltages(self, pitch: float = 0.0) -> tuple[float, float]:
+        """Voltages (V) that hold the body still at ``pitch`` (rad) with zero yaw torque.
+
+        Solves K V = (m g (l cos(theta) - h sin(theta)), 0) with Quanser's voltage-to-torque
+        matrix K (Eq. (pitchgeneraleq) at rest; the yaw row has the rigid body's cos(theta),
+        which does not change a zero torque).
+        """
+        p = self.params
+        tau = p.m_heli * p.g * (p.l_cm * math.cos(pitch) - p.h_cm * math.sin(pitch))
+        v = np.linalg.solve(p.torque_matrix, [tau, 0.0])
+        return float(v[0]), float(v[1])
