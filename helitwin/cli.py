@@ -52,7 +52,8 @@ class Progress:
             )
 
 
-def _rig(args: argparse.Namespace) -> Any:
+def load_rig_arg(args: argparse.Namespace) -> Any:
+    """The rig named by ``--rig`` (a TOML config), or the Quanser reference."""
     from twin.rig import load_rig
 
     return load_rig(args.rig) if getattr(args, "rig", None) else load_rig()
@@ -66,7 +67,7 @@ def _print_json(obj: Any) -> None:
 def cmd_rig(args: argparse.Namespace) -> int:
     from twin.rig import PARAMETERS, rig_to_toml
 
-    rig = _rig(args)
+    rig = load_rig_arg(args)
     p = rig.params
     if args.toml:
         sys.stdout.write(rig_to_toml(p))
@@ -95,7 +96,12 @@ def cmd_replay(args: argparse.Namespace) -> int:
     inp = read_replay_input(args.input)
     progress = Progress("replay", enabled=not args.quiet)
     result = replay(
-        inp, args.out, _rig(args), encoder_noise=args.noise, seed=args.seed, progress=progress
+        inp,
+        args.out,
+        load_rig_arg(args),
+        encoder_noise=args.noise,
+        seed=args.seed,
+        progress=progress,
     )
     progress.done()
     if result.clipped_periods:
@@ -126,40 +132,21 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 # -- demo ----------------------------------------------------------------------------------
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The richest thing that exists: the paper's experiment (see helitwin run paper)."""
-    args.duration = args.duration or None
-    return _demo(args)
-
-
-def _demo(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from twin.bench import excitation
-    from twin.logs import read_log
-    from twin.plots import plot_overview
-    from twin.replay import replay
+    """The paper's experiment in the twin: log, figures, metrics and a report."""
+    from helitwin.cmd_control import run_paper_report
 
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    rig = _rig(args)
-    inp = excitation(rig, args.duration or 10.0)
-    log_path = out / "replay.csv"
-    progress = Progress("demo (open-loop replay)")
-    replay(inp, log_path, rig, progress=progress)
-    progress.done()
-    log = read_log(log_path)
-    png = plot_overview(log, out / "replay.png", title="open-loop excitation replay")
-    report = {
-        "log": str(log_path),
-        "plot": str(png),
-        "pitch_range_deg": [
-            float(np.degrees(log["pitch"].min())),
-            float(np.degrees(log["pitch"].max())),
-        ],
-        "yaw_final_deg": float(np.degrees(log["yaw"][-1])),
-    }
-    (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
-    print(f"wrote {log_path}, {png} and {out / 'report.json'}")
+    summary = run_paper_report(out, load_rig_arg(args), args.duration)
+    m = summary["metrics"]
+    for axis in ("pitch", "yaw"):
+        a = m[axis]
+        print(
+            f"{axis:<5}: overshoot {a['overshoot_percent']:.1f} %, settling "
+            f"{a['settling_time']:.2f} s, steady-state error {a['steady_state_error_deg']:.3f} "
+            f"deg, peak {a['peak_voltage']:.1f} V"
+        )
+    print(f"wrote {summary['log']} (+ .json), {out / 'metrics.json'}, {out / 'report.md'}")
+    print("      " + ", ".join(summary["figures"]))
     return 0
 
 
@@ -178,12 +165,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
                 f"raw mj_step {r['raw_mj_step_us']:6.2f} us   ratio {r['ratio']:.2f} "
                 f"(target <= {r['target_ratio']})"
             )
+            if "loop_without_log_us" in r:
+                print(
+                    f"  {'  without log':<14} {r['loop_without_log_us']:8.2f} us/control step"
+                    f"   ratio {r['loop_without_log_ratio']:.2f}"
+                )
         print(f"  peak RSS {report['max_rss_mb']:.0f} MB")
     return 0
 
 
 # -- parser --------------------------------------------------------------------------------
-def _positive_float(text: str) -> float:
+def positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
@@ -193,7 +185,7 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _non_negative_float(text: str) -> float:
+def non_negative_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
@@ -231,19 +223,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", help="CSV with t, v_pitch, v_yaw [, pitch, yaw] (s, V, rad)")
     p.add_argument("--out", required=True, help="output log (CSV; sidecar .json beside it)")
     rig_flag(p)
-    p.add_argument("--noise", type=_non_negative_float, default=0.0, help="encoder noise, rad")
+    p.add_argument("--noise", type=non_negative_float, default=0.0, help="encoder noise, rad")
     p.add_argument("--seed", type=int, default=0, help="noise seed")
     p.add_argument("--plot", action="store_true", help="also write OUT.png")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
 
-    p = add("demo", cmd_demo, "run the demo experiment in the twin; write its log, plots, report")
-    p.add_argument("--out", default="out/demo", help="output folder")
-    p.add_argument("--duration", type=_positive_float, default=None, help="seconds")
+    p = add("demo", cmd_demo, "the paper's experiment in the twin: log, plots, metrics, report")
+    p.add_argument("--out", default="out/paper", help="output folder")
+    p.add_argument("--duration", type=positive_float, default=None, help="seconds")
     rig_flag(p)
 
+    from helitwin.cmd_control import register as register_control
+
+    register_control(sub, rig_flag)
+
     p = add("bench", cmd_bench, "benchmarks: loop costs as ratios against raw mj_step")
-    p.add_argument("--duration", type=_positive_float, default=10.0, help="simulated s per run")
+    p.add_argument("--duration", type=positive_float, default=10.0, help="simulated s per run")
     p.add_argument("--repeats", type=int, default=3, help="runs per figure (median)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     return parser

@@ -23,7 +23,14 @@ from twin.replay import ReplayInput, replay
 from twin.rig import Rig, load_rig
 from twin.sim import Twin
 
-__all__ = ["Benchmark", "bench_replay", "excitation", "raw_step_cost", "run_benchmarks"]
+__all__ = [
+    "Benchmark",
+    "bench_closed_loop",
+    "bench_replay",
+    "excitation",
+    "raw_step_cost",
+    "run_benchmarks",
+]
 
 Benchmark = Callable[[Rig, float, int], dict[str, Any]]
 
@@ -85,12 +92,52 @@ def bench_replay(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     }
 
 
+def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
+    """The paper's experiment (controller + twin + log) vs raw mj_step on its own voltages."""
+    from twin.experiments import make_controller, paper_scenario, run_experiment, simulate
+    from twin.logs import read_log
+
+    scenario = paper_scenario(duration)
+    with tempfile.TemporaryDirectory() as tmp:
+        seconds = _median_time(
+            lambda: run_experiment(scenario, Path(tmp), rig, figures=False), repeats
+        )
+        log = read_log(Path(tmp) / "log.csv")
+    inp = ReplayInput(
+        t=log.t,
+        v_pitch=log["v_pitch"],
+        v_yaw=log["v_yaw"],
+        pitch0=None,
+        yaw0=0.0,
+        source="paper",
+    )
+    raw = raw_step_cost(rig, inp, repeats)
+
+    def loop_only() -> None:
+        from controllers import PAPER_TABLE_GAINS
+
+        simulate(Twin(rig), make_controller(rig.params, PAPER_TABLE_GAINS), scenario, None)
+
+    loop = _median_time(loop_only, repeats) / len(log)
+    per_step = seconds / len(log)
+    return {
+        "name": "closed_loop_paper",
+        "control_steps": len(log),
+        "raw_mj_step_us": raw * 1e6,
+        "per_control_step_us": per_step * 1e6,
+        "ratio": per_step / raw,
+        "loop_without_log_us": loop * 1e6,
+        "loop_without_log_ratio": loop / raw,
+        "target_ratio": 2.5,
+    }
+
+
 def run_benchmarks(
     extra: list[Benchmark] | None = None, duration: float = 10.0, repeats: int = 3
 ) -> dict[str, Any]:
     """Run every benchmark; return a JSON-ready report."""
     rig = load_rig()
-    results = [bench_replay(rig, duration, repeats)]
+    results = [bench_replay(rig, duration, repeats), bench_closed_loop(rig, duration, repeats)]
     for bench in extra or []:
         results.append(bench(rig, duration, repeats))
     return {

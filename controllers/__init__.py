@@ -1,0 +1,83 @@
+"""Pure control math for the 2 DOF helicopter (Jacob & Khaneja, shared/paper.tex).
+
+numpy/scipy/stdlib only: no I/O, no MuJoCo, no imports from ``twin`` or ``drivers``. Rig
+parameters are arguments; their single home is the MJCF model.
+
+Modules
+-------
+general
+    Theorem 1: gains of Eq. (controller) for the n-th order plant of Eq. (generalsystem).
+design
+    Dominant-pole design of the helicopter's k1..k6 from an overshoot/settling spec.
+derivative_filter
+    The paper's second-order low-pass derivative filter, Tustin-discretized.
+helicopter
+    The 1 kHz controller: PID, gravity bias, decoupling, saturation, anti-windup.
+stability
+    Eq. (stateNL) and the boundedness argument, computed.
+"""
+
+from controllers.derivative_filter import DEFAULT_CUTOFF_RAD_S, DEFAULT_DAMPING, DerivativeFilter
+from controllers.design import (
+    PAPER_STATED_SPEC,
+    PAPER_TABLE_GAINS,
+    PAPER_TABLE_SPEC,
+    AxisSpec,
+    HeliGains,
+    axis_gains,
+    damping_from_overshoot,
+    design_poles,
+    helicopter_gains,
+    overshoot_from_damping,
+)
+from controllers.general import (
+    closed_loop_poles,
+    closed_loop_polynomial,
+    gains_from_polynomial,
+    polynomial_from_poles,
+)
+from controllers.helicopter import HeliController, HeliControllerConfig
+from controllers.stability import (
+    StabilityReport,
+    beta,
+    bias_torque,
+    certified_radius,
+    constant_term,
+    kappa,
+    nonlinear_term,
+    refined_state_matrix,
+    slowest_eigenvalue,
+    stability_report,
+)
+
+__all__ = [
+    "DEFAULT_CUTOFF_RAD_S",
+    "DEFAULT_DAMPING",
+    "PAPER_STATED_SPEC",
+    "PAPER_TABLE_GAINS",
+    "PAPER_TABLE_SPEC",
+    "AxisSpec",
+    "DerivativeFilter",
+    "HeliController",
+    "HeliControllerConfig",
+    "HeliGains",
+    "StabilityReport",
+    "axis_gains",
+    "beta",
+    "bias_torque",
+    "certified_radius",
+    "closed_loop_poles",
+    "closed_loop_polynomial",
+    "constant_term",
+    "damping_from_overshoot",
+    "design_poles",
+    "gains_from_polynomial",
+    "helicopter_gains",
+    "kappa",
+    "nonlinear_term",
+    "overshoot_from_damping",
+    "polynomial_from_poles",
+    "refined_state_matrix",
+    "slowest_eigenvalue",
+    "stability_report",
+]

@@ -1,0 +1,433 @@
+"""Subcommands of the controller: ``design``, ``run`` and ``analyze``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from twin.errors import UserError
+
+__all__ = ["register", "run_paper_report"]
+
+
+def _spec(overshoot_pct: float, settling: float, factor: float, axis: str) -> Any:
+    from controllers import AxisSpec
+
+    try:
+        return AxisSpec(overshoot=overshoot_pct / 100.0, settling=settling, pole_factor=factor)
+    except ValueError as exc:
+        raise UserError(f"{axis} specification: {exc}") from None
+
+
+def _gains_from_args(args: argparse.Namespace, rig: Any) -> Any:
+    from controllers import PAPER_TABLE_GAINS, HeliGains
+    from twin.experiments import design_gains
+
+    if getattr(args, "gains", None):
+        try:
+            k = [float(x) for x in args.gains.split(",")]
+        except ValueError:
+            raise UserError(
+                f"--gains: expected six numbers k1,...,k6, got {args.gains!r}"
+            ) from None
+        if len(k) != 6:
+            raise UserError(f"--gains: expected six numbers k1,...,k6, got {len(k)}")
+        return HeliGains(*k)
+    if getattr(args, "overshoot", None) is not None:
+        pitch = _spec(args.overshoot, args.settling, args.pole_factor, "pitch")
+        yaw = None
+        if args.yaw_overshoot is not None or args.yaw_settling is not None:
+            yaw = _spec(
+                args.yaw_overshoot if args.yaw_overshoot is not None else args.overshoot,
+                args.yaw_settling if args.yaw_settling is not None else args.settling,
+                args.pole_factor,
+                "yaw",
+            )
+        return design_gains(rig.params, pitch, yaw)
+    return PAPER_TABLE_GAINS
+
+
+def _pair(z: complex) -> list[float]:
+    return [float(z.real), float(z.imag)]
+
+
+# -- design --------------------------------------------------------------------------------
+def cmd_design(args: argparse.Namespace) -> int:
+    from controllers import PAPER_TABLE_GAINS
+    from helitwin.cli import load_rig_arg
+
+    rig = load_rig_arg(args)
+    gains = _gains_from_args(args, rig)
+    paper = PAPER_TABLE_GAINS.as_list()
+    report = {
+        "spec": {
+            "pitch": {"overshoot_percent": args.overshoot, "settling_s": args.settling},
+            "yaw": {
+                "overshoot_percent": args.yaw_overshoot
+                if args.yaw_overshoot is not None
+                else args.overshoot,
+                "settling_s": args.yaw_settling if args.yaw_settling is not None else args.settling,
+            },
+            "pole_factor": args.pole_factor,
+        },
+        "rig": rig.params.name,
+        "k": gains.as_list(),
+        "poles": {
+            "pitch": [_pair(p) for p in gains.pitch_poles],
+            "yaw": [_pair(p) for p in gains.yaw_poles],
+        },
+        "paper_table_k": paper,
+        "relative_to_paper_table": [
+            k / kp - 1.0 for k, kp in zip(gains.as_list(), paper, strict=True)
+        ],
+    }
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(
+        f"design for rig {rig.params.name}: overshoot {args.overshoot} %, settling "
+        f"{args.settling} s (2 % rule), remaining poles at {args.pole_factor} x sigma"
+    )
+    print(f"  {'gain':<5} {'value':>10} {'units':<14} {'paper table':>12} {'diff':>9}")
+    units = ["N m/(rad s)", "N m/rad", "N m s/rad"] * 2
+    for i, (k, kp, u) in enumerate(zip(gains.as_list(), paper, units, strict=True)):
+        print(f"  k{i + 1:<4} {k:10.4f} {u:<14} {kp:12.4f} {100 * (k / kp - 1):+8.2f}%")
+    for axis, poles in (("pitch", gains.pitch_poles), ("yaw", gains.yaw_poles)):
+        text = ", ".join(f"{p.real:.4f}{p.imag:+.4f}j" for p in poles)
+        print(f"  {axis} poles (rad/s): {text}")
+    return 0
+
+
+# -- run -----------------------------------------------------------------------------------
+def _scenario(args: argparse.Namespace) -> Any:
+    from twin.experiments import (
+        disturbance_scenario,
+        paper_scenario,
+        step_scenario,
+        with_duration,
+    )
+
+    if args.scenario == "paper":
+        return with_duration(paper_scenario(), args.duration)
+    if args.scenario == "disturbance":
+        return with_duration(disturbance_scenario(), args.duration)
+    pitch0 = None if args.pitch0 is None else math.radians(args.pitch0)
+    return step_scenario(
+        math.radians(args.pitch_ref),
+        math.radians(args.yaw_ref),
+        args.duration or 20.0,
+        pitch0,
+        math.radians(args.yaw0),
+    )
+
+
+def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
+    options: dict[str, Any] = {"setpoint_weight": args.setpoint_weight}
+    if args.prefilter is not None:
+        options["pitch_prefilter_tau"] = args.prefilter
+        options["yaw_prefilter_tau"] = args.prefilter
+    if args.gravity_bias != "paper":
+        options["gravity_bias"] = args.gravity_bias
+    return options
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from helitwin.cli import Progress, load_rig_arg
+    from twin.experiments import run_experiment
+
+    rig = load_rig_arg(args)
+    scenario = _scenario(args)
+    gains = _gains_from_args(args, rig)
+    out = Path(args.out or f"out/{scenario.name}")
+    progress = Progress(f"run {scenario.name}", enabled=not args.quiet)
+    result = run_experiment(
+        scenario,
+        out,
+        rig,
+        gains,
+        _controller_options(args),
+        encoder_noise=args.noise,
+        seed=args.seed,
+        progress=progress,
+    )
+    progress.done()
+    if args.json:
+        print(json.dumps(result.metrics, indent=2))
+    else:
+        _print_metrics(result.metrics)
+        print(
+            f"wrote {result.log} (+ .json), {out / 'metrics.json'}, "
+            + ", ".join(str(f) for f in result.figures)
+        )
+    return 0
+
+
+def _print_metrics(metrics: dict[str, Any]) -> None:
+    def fmt(value: Any, scale: float = 1.0, unit: str = "") -> str:
+        return "n/a" if value is None else f"{value * scale:.3f}{unit}"
+
+    print(f"{metrics['scenario']}: {metrics['duration_s']:.1f} s simulated")
+    heads = ("overshoot", "rise", "settling", "ss error", "peak V", "saturated")
+    print(f"  {'axis':<6} " + " ".join(f"{h:>10}" for h in heads))
+    for axis in ("pitch", "yaw"):
+        m = metrics[axis]
+        cells = (
+            fmt(m["overshoot_percent"], unit=" %"),
+            fmt(m["rise_time"], unit=" s"),
+            fmt(m["settling_time"], unit=" s"),
+            fmt(m["steady_state_error_deg"], unit=" deg"),
+            f"{m['peak_voltage']:.2f}",
+            f"{100 * m['saturated_fraction']:.1f} %",
+        )
+        print(f"  {axis:<6} " + " ".join(f"{c:>10}" for c in cells))
+
+
+def run_paper_report(out: Path, rig: Any, duration: float | None = None) -> dict[str, Any]:
+    """The paper's experiment with its log, figures, metrics and a short Markdown report."""
+    from controllers import PAPER_TABLE_GAINS
+    from helitwin.cli import Progress
+    from twin.experiments import paper_scenario, run_experiment, with_duration
+
+    progress = Progress("paper experiment")
+    result = run_experiment(with_duration(paper_scenario(), duration), out, rig, progress=progress)
+    progress.done()
+    m = result.metrics
+    lines = [
+        "# The paper's experiment in the twin",
+        "",
+        'Jacob & Khaneja, section "Results": from the rest pose (pitch -40.5 deg, yaw 0) to '
+        "pitch 0 deg and yaw 10 deg, with the paper's gains k1..k6 = "
+        + ", ".join(f"{k:g}" for k in PAPER_TABLE_GAINS.as_list())
+        + f", at {rig.params.control_rate:g} Hz.",
+        "",
+        "| axis | overshoot | rise time | 2 % settling | steady-state error (last 5 s) "
+        "| peak voltage | saturated |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for axis in ("pitch", "yaw"):
+        a = m[axis]
+        lines.append(
+            f"| {axis} | {a['overshoot_percent']:.1f} % | {a['rise_time']:.2f} s | "
+            f"{a['settling_time']:.2f} s | {a['steady_state_error_deg']:.3f} deg | "
+            f"{a['peak_voltage']:.1f} V | {100 * a['saturated_fraction']:.1f} % |"
+        )
+    lines += ["", "Figures: " + ", ".join(f"`{f.name}`" for f in result.figures), ""]
+    (out / "report.md").write_text("\n".join(lines))
+    return {"log": str(result.log), "figures": [str(f) for f in result.figures], "metrics": m}
+
+
+# -- analyze -------------------------------------------------------------------------------
+def cmd_analyze(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from helitwin.cli import Progress, load_rig_arg
+    from twin.analysis import empirical_region, stability_analysis
+
+    rig = load_rig_arg(args)
+    gains = _gains_from_args(args, rig)
+    pitch_ref, yaw_ref = math.radians(args.pitch_ref), math.radians(args.yaw_ref)
+    report: dict[str, Any] = {
+        "gains": gains.as_list(),
+        "stability": stability_analysis(rig, gains, pitch_ref),
+    }
+    if args.grid > 0:
+        p = rig.params
+        pitch0s = np.linspace(p.pitch_min, p.pitch_max, args.grid)
+        yaw0s = yaw_ref + np.radians(np.linspace(-args.yaw_span, args.yaw_span, args.grid))
+        progress = Progress("analyze: simulating the grid of initial poses", enabled=not args.quiet)
+        report["twin_region"] = empirical_region(
+            rig,
+            gains,
+            pitch_ref,
+            yaw_ref,
+            pitch0s,
+            yaw0s,
+            duration=args.grid_duration,
+            progress=progress,
+        )
+        progress.done()
+    if args.json:
+        print(json.dumps(report, indent=2, allow_nan=False))
+        return 0
+    s = report["stability"]
+    print(
+        f"refined matrix A of Eq. (stateNL) at theta_d = {args.pitch_ref} deg "
+        "(consistent form, gains x alpha):"
+    )
+    for row in s["A"]:
+        print("  [" + " ".join(f"{v:9.4f}" for v in row) + "]")
+    eig = ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in s["eigenvalues"])
+    print(f"eigenvalues (rad/s): {eig}")
+    print(
+        f"constant term C[4] = {s['C'][4]:.4f} rad/s^2, cancelled by a pitch bias of "
+        f"{s['bias_torque']:.4f} N m"
+    )
+    print(f"beta = ||M|| ||M^-1|| = {s['beta']:.4f}; kappa = {s['kappa']:.4f}")
+    se = s["slowest_eigenvalue"]
+    print(f"slowest eigenvalue: {se[0]:.4f}{se[1]:+.4f}j")
+    print(
+        f"certified radius of ||Z(0)||: {s['radius']:.3e} rad ({math.degrees(s['radius']):.3e} deg)"
+    )
+    if "twin_region" in report:
+        r = report["twin_region"]
+        print(
+            f"the twin settles from {r['settled']} of {r['total']} simulated starts "
+            f"(pitch over the stops, yaw +-{args.yaw_span} deg around the set-point); every start "
+            f"with ||Z(0)|| < {r['empirical_radius']:.3f} rad "
+            f"({math.degrees(r['empirical_radius']):.1f} deg) settled"
+        )
+        if s["radius"] > 0:
+            print(
+                f"  the certificate covers {s['radius'] / r['empirical_radius']:.2e} of that radius"
+            )
+    return 0
+
+
+# -- parser --------------------------------------------------------------------------------
+def _gain_flags(p: argparse.ArgumentParser, default_spec: bool) -> None:
+    from helitwin.cli import positive_float
+
+    g = p.add_argument_group("gains (default: the paper's table)")
+    g.add_argument(
+        "--overshoot",
+        type=positive_float,
+        default=None,
+        metavar="PERCENT",
+        help="design from this peak overshoot (percent)",
+    )
+    g.add_argument(
+        "--settling",
+        type=positive_float,
+        default=3.5 if default_spec else None,
+        metavar="SECONDS",
+        help="2 %% settling time (s)",
+    )
+    g.add_argument(
+        "--pole-factor",
+        type=positive_float,
+        default=10.0,
+        help="remaining poles at this multiple of sigma (default 10)",
+    )
+    g.add_argument(
+        "--yaw-overshoot",
+        type=positive_float,
+        default=None,
+        metavar="PERCENT",
+        help="a separate yaw overshoot (percent)",
+    )
+    g.add_argument(
+        "--yaw-settling",
+        type=positive_float,
+        default=None,
+        metavar="SECONDS",
+        help="a separate yaw settling time (s)",
+    )
+    if not default_spec:
+        g.add_argument("--gains", metavar="K1,...,K6", help="use these six gains instead")
+
+
+def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
+    """Add design, run and analyze to the helitwin parser."""
+    from helitwin.cli import non_negative_float, positive_float
+
+    p = sub.add_parser(
+        "design",
+        help="gains k1..k6 from overshoot and settling time",
+        description='Gains k1..k6 by dominant-pole design (paper, "Experiment").',
+    )
+    p.set_defaults(handler=cmd_design)
+    p.add_argument(
+        "--overshoot",
+        type=positive_float,
+        required=True,
+        metavar="PERCENT",
+        help="peak overshoot of the dominant pair (percent)",
+    )
+    p.add_argument(
+        "--settling",
+        type=positive_float,
+        required=True,
+        metavar="SECONDS",
+        help="2 %% settling time (s): sigma = 4 / Ts",
+    )
+    p.add_argument(
+        "--pole-factor",
+        type=positive_float,
+        default=10.0,
+        help="remaining pole at this multiple of sigma (default 10)",
+    )
+    p.add_argument("--yaw-overshoot", type=positive_float, default=None, metavar="PERCENT")
+    p.add_argument("--yaw-settling", type=positive_float, default=None, metavar="SECONDS")
+    rig_flag(p)
+    p.add_argument("--json", action="store_true", help="print JSON with k, poles and the spec")
+
+    p = sub.add_parser(
+        "run",
+        help="run an experiment in the twin: paper, step or disturbance",
+        description="Run a closed-loop experiment in the twin; write log, "
+        "sidecar, figures and metrics.json.",
+    )
+    p.set_defaults(handler=cmd_run)
+    p.add_argument("scenario", choices=["paper", "step", "disturbance"])
+    p.add_argument("--out", help="output folder (default out/SCENARIO)")
+    p.add_argument("--duration", type=positive_float, default=None, help="seconds")
+    p.add_argument(
+        "--pitch-ref", type=float, default=0.0, metavar="DEG", help="step: pitch set-point, deg"
+    )
+    p.add_argument(
+        "--yaw-ref", type=float, default=10.0, metavar="DEG", help="step: yaw set-point, deg"
+    )
+    p.add_argument(
+        "--pitch0",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="step: initial pitch, deg (default: the rest pose)",
+    )
+    p.add_argument("--yaw0", type=float, default=0.0, metavar="DEG", help="step: initial yaw, deg")
+    p.add_argument(
+        "--setpoint-weight",
+        type=non_negative_float,
+        default=1.0,
+        help="weight b of the reference in the P term (1 = paper, 0 = I-PD)",
+    )
+    p.add_argument(
+        "--prefilter",
+        type=positive_float,
+        default=None,
+        metavar="SECONDS",
+        help="first-order reference prefilter time constant (s)",
+    )
+    p.add_argument("--gravity-bias", choices=["paper", "cos", "none"], default="paper")
+    p.add_argument("--noise", type=non_negative_float, default=0.0, help="encoder noise, rad")
+    p.add_argument("--seed", type=int, default=0)
+    _gain_flags(p, default_spec=False)
+    rig_flag(p)
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+
+    p = sub.add_parser(
+        "analyze",
+        help="the paper's stability analysis, and the twin's region",
+        description="Eq. (stateNL), beta, kappa and the certified radius, against "
+        "a grid of initial poses simulated in the twin.",
+    )
+    p.set_defaults(handler=cmd_analyze)
+    p.add_argument("--pitch-ref", type=float, default=0.0, metavar="DEG")
+    p.add_argument("--yaw-ref", type=float, default=10.0, metavar="DEG")
+    p.add_argument("--grid", type=int, default=7, help="grid points per axis (0: no simulation)")
+    p.add_argument(
+        "--yaw-span",
+        type=positive_float,
+        default=90.0,
+        metavar="DEG",
+        help="yaw starts within +- this of the set-point",
+    )
+    p.add_argument("--grid-duration", type=positive_float, default=15.0, help="seconds per start")
+    _gain_flags(p, default_spec=False)
+    rig_flag(p)
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--json", action="store_true")
