@@ -9,6 +9,11 @@ pitch_rate_true, yaw_rate_true``. ``run.csv`` has its metadata in ``run.json``.
 the cost per row is one array assignment; it flushes what it has on close, on an exception
 and on Ctrl-C, so an interrupted run keeps its log up to that point, and the sidecar says how
 the run ended.
+
+Cost: the text formatting of ``np.savetxt`` (about 0.5 us per value) is most of a closed-loop
+step with 17 columns, more than the physics (``helitwin bench`` shows both). A binary log with
+CSV export at close would remove it; CSV as the run goes is kept because a run killed hard
+must still leave a readable file.
 """
 
 from __future__ import annotations
