@@ -15,7 +15,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["EncoderCalibration", "angle_to_counts", "counts_to_angle"]
+import numpy as np
+
+__all__ = ["EncoderCalibration", "angle_to_counts", "angles_to_counts", "counts_to_angle"]
 
 # Counting happens at edges: a count is the number of whole resolution steps crossed. The
 # small tolerance keeps angles that are exact multiples of a step (counts_to_angle's output)
@@ -49,6 +51,14 @@ def angle_to_counts(angle: float, cpr: int, sign: int = 1, zero_angle: float = 0
     """
     steps = sign * (angle - zero_angle) * cpr / (2.0 * math.pi)
     return math.floor(steps + _EDGE_TOL)
+
+
+def angles_to_counts(
+    angles: np.ndarray, cpr: int, sign: int = 1, zero_angle: float = 0.0
+) -> np.ndarray:
+    """:func:`angle_to_counts` for an array of angles (rad); returns int64 counts."""
+    steps = sign * (np.asarray(angles, dtype=float) - zero_angle) * cpr / (2.0 * math.pi)
+    return np.floor(steps + _EDGE_TOL).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -88,6 +98,15 @@ class EncoderCalibration:
         return (
             counts_to_angle(pitch_counts, self.pitch_cpr, self.pitch_sign, self.pitch_zero),
             counts_to_angle(yaw_counts, self.yaw_cpr, self.yaw_sign, self.yaw_zero),
+        )
+
+    def quantize(self, pitch: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Measured angles (rad) of arrays of true angles, as the encoders would give them."""
+        cp = angles_to_counts(pitch, self.pitch_cpr, self.pitch_sign, self.pitch_zero)
+        cy = angles_to_counts(yaw, self.yaw_cpr, self.yaw_sign, self.yaw_zero)
+        return (
+            counts_to_angle(cp, self.pitch_cpr, self.pitch_sign, self.pitch_zero),  # type: ignore[arg-type]
+            counts_to_angle(cy, self.yaw_cpr, self.yaw_sign, self.yaw_zero),  # type: ignore[arg-type]
         )
 
     def counts(self, pitch: float, yaw: float) -> tuple[int, int]:

@@ -258,7 +258,8 @@ def run_experiment(
         "encoder_noise_rad": encoder_noise,
         "seed": seed,
     }
-    with LogWriter(log_path, (*SIM_COLUMNS, *CONTROL_COLUMNS), meta) as log:
+    columns = (*SIM_COLUMNS, *CONTROL_COLUMNS)
+    with LogWriter(log_path, columns, meta) as log:
         simulate(twin, controller, scenario, log, progress)
         warnings = twin.warnings()
         log.update(mujoco_warnings=warnings)

@@ -10,19 +10,25 @@ the cost per row is one array assignment; it flushes what it has on close, on an
 and on Ctrl-C, so an interrupted run keeps its log up to that point, and the sidecar says how
 the run ended.
 
-Cost: the text formatting of ``np.savetxt`` (about 0.5 us per value) is most of a closed-loop
-step with 17 columns, more than the physics (``helitwin bench`` shows both). A binary log with
-CSV export at close would remove it; CSV as the run goes is kept because a run killed hard
-must still leave a readable file.
+Cost: the text formatting (about 0.45 us per value, Python's float formatting) is more than a
+physics step for a row of 17 columns, and a block written in the loop stalls it for a few
+milliseconds. Real-time loops therefore hand their blocks to a sink process
+(:mod:`twin.logsink`, ``background=True``) that formats them on the other core; the loop pays
+one array assignment per row.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime as _dt
 import json
 import math
 import platform
+import struct
+import subprocess
+import sys
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +38,9 @@ from typing import Any
 import numpy as np
 
 from twin.errors import UserError
+from twin.logsink import FMT
+
+_FRAME = struct.Struct("<Q")  # the sink's frame header: payload bytes
 
 __all__ = [
     "BASE_COLUMNS",
@@ -81,6 +90,11 @@ class LogWriter:
         ``software`` and ``columns`` are added.
     block_rows
         Rows buffered before they are appended to the file.
+    background
+        Format and write the blocks in a sink process (:mod:`twin.logsink`) on the other
+        core, so a real-time loop never stalls on text formatting. It costs a process start
+        (about 0.2 s) and does not make an as-fast-as-possible simulation faster (the sink
+        formats no faster than the loop does), so simulations leave it off.
     """
 
     def __init__(
@@ -89,6 +103,7 @@ class LogWriter:
         extra_columns: Sequence[str] = (),
         metadata: dict[str, Any] | None = None,
         block_rows: int = 1000,
+        background: bool = False,
     ) -> None:
         self.path = Path(path)
         self.columns = (*BASE_COLUMNS, *extra_columns)
@@ -108,6 +123,15 @@ class LogWriter:
         self._file = self.path.open("w", newline="")
         self._file.write(",".join(self.columns) + "\n")
         self._file.flush()
+        self._sink: subprocess.Popen[bytes] | None = None
+        if background:
+            self._file.close()
+            self._sink = subprocess.Popen(
+                [sys.executable, "-m", "twin.logsink", str(self.path), str(len(self.columns))],
+                stdin=subprocess.PIPE,
+            )
+        self.metadata["log_writer"] = "sink process" if background else "in process"
+        self._closed = False
         self._write_sidecar()
 
     def append(self, row: Sequence[float]) -> None:
@@ -123,10 +147,17 @@ class LogWriter:
         self._dump(np.asarray(rows, dtype=float))
 
     def _dump(self, rows: np.ndarray) -> None:
-        if len(rows):
-            np.savetxt(self._file, rows, delimiter=",", fmt="%.9g")
+        if not len(rows):
+            return
+        if self._sink is not None:
+            assert self._sink.stdin is not None
+            data = np.ascontiguousarray(rows, dtype="<f8").tobytes()
+            self._sink.stdin.write(_FRAME.pack(len(data)) + data)
+            self._sink.stdin.flush()
+        else:
+            self._file.write(format_rows(rows))
             self._file.flush()
-            self.rows += len(rows)
+        self.rows += len(rows)
 
     def flush(self) -> None:
         """Append the buffered rows to the file."""
@@ -140,10 +171,18 @@ class LogWriter:
 
     def close(self, status: str = "complete") -> None:
         """Flush, close the CSV and write the final sidecar with ``status``."""
-        if self._file.closed:
+        if self._closed:
             return
-        self.flush()
-        self._file.close()
+        self._closed = True
+        try:
+            self.flush()
+        finally:
+            if self._sink is not None:
+                assert self._sink.stdin is not None
+                with contextlib.suppress(BrokenPipeError):
+                    self._sink.stdin.close()
+                self._sink.wait()
+            self._file.close()
         self.metadata["status"] = status
         self.metadata["rows"] = self.rows
         self.metadata["end_time"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
@@ -168,6 +207,12 @@ class LogWriter:
             self.close("interrupted: Ctrl-C")
         else:
             self.close(f"interrupted: {exc_type.__name__}: {exc}")
+
+
+def format_rows(rows: np.ndarray) -> str:
+    """CSV text of rows, nine significant digits (``%.9g``), one line per row."""
+    line = ",".join([FMT] * rows.shape[1]) + "\n"
+    return "".join([line % tuple(r) for r in rows.tolist()])
 
 
 def _jsonable(value: Any) -> Any:
@@ -225,6 +270,32 @@ def read_log(
         number, NaN where it is not allowed, or times that do not increase.
     """
     path = Path(path)
+    fast = _read_fast(path)
+    if fast is not None:
+        header, data = fast
+    else:
+        header, data = _read_checked(path, required)
+    return _checked_log(path, header, data, required, nan_allowed)
+
+
+def _read_fast(path: Path) -> tuple[list[str], np.ndarray] | None:
+    """numpy's C parser for a well-formed file; None sends it to the checking reader."""
+    try:
+        with path.open() as f:
+            header = [h.strip() for h in f.readline().rstrip("\n").split(",")]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                data = np.loadtxt(f, delimiter=",", ndmin=2)
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    if not header or not header[0] or data.shape[0] == 0 or data.shape[1] != len(header):
+        return None
+    return header, data
+
+
+def _read_checked(path: Path, required: Iterable[str]) -> tuple[list[str], np.ndarray]:
+    """A row-by-row reader whose errors name the row and field."""
+    required = list(required)
     try:
         with path.open(newline="") as f:
             rows = list(csv.reader(f))
@@ -235,11 +306,6 @@ def read_log(
     if not rows or not rows[0]:
         raise UserError(f"{path}: empty file; expected a header row with {', '.join(required)}")
     header = [h.strip() for h in rows[0]]
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise UserError(f"{path}: missing column(s) {', '.join(missing)} in header {header}")
-    if len(set(header)) != len(header):
-        raise UserError(f"{path}: duplicated column names in header {header}")
     body = rows[1:]
     if not body:
         raise UserError(f"{path}: no data rows after the header")
@@ -255,6 +321,21 @@ def read_log(
         except ValueError:
             bad = next(x for x in row if not _is_float(x))
             raise UserError(f"{path}: row {i}: {bad!r} is not a number") from None
+    return header, data
+
+
+def _checked_log(
+    path: Path,
+    header: list[str],
+    data: np.ndarray,
+    required: Iterable[str],
+    nan_allowed: Iterable[str],
+) -> Log:
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise UserError(f"{path}: missing column(s) {', '.join(missing)} in header {header}")
+    if len(set(header)) != len(header):
+        raise UserError(f"{path}: duplicated column names in header {header}")
     cols = {name: data[:, j].copy() for j, name in enumerate(header)}
     allowed = set(nan_allowed)
     for name, values in cols.items():

@@ -14,7 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
+from mujoco import rollout
 
 from twin.errors import UserError
 from twin.logs import SIM_COLUMNS, LogWriter, read_log
@@ -70,11 +72,15 @@ def replay(
     seed: int = 0,
     progress: Callable[[float], None] | None = None,
     metadata: dict[str, Any] | None = None,
+    chunk: int = 1000,
 ) -> ReplayResult:
     """Replay voltages through the twin and write the log to ``out``.
 
     Control period k (time ``t0 + k dt``) applies the last input row at or before that time;
     the run ends at the last input time. Angles in row k are read before voltage k is applied.
+    The log is written every ``chunk`` periods, so an interrupted replay keeps what it had.
+    Encoder noise here is drawn with numpy's generator from ``seed`` (a different stream from
+    :class:`twin.sim.Twin`'s, equally reproducible).
     """
     twin = Twin(rig, encoder_noise=encoder_noise, seed=seed)
     try:
@@ -100,14 +106,77 @@ def replay(
         "clipped_periods": clipped,
         **(metadata or {}),
     }
-    nan = math.nan
+    vp = np.clip(vp, -p.v_pitch_max, p.v_pitch_max)
+    vy = np.clip(vy, -p.v_yaw_max, p.v_yaw_max)
     with LogWriter(out, SIM_COLUMNS, meta) as log:
-        report_every = max(1, n // 100)
-        for k in range(n):
-            th, ps, thd, psd = twin.true_state()
-            pitch, yaw = twin.measured()
-            v = twin.step(float(vp[k]), float(vy[k]))
-            log.append((t0 + k * dt, pitch, yaw, nan, nan, v[0], v[1], th, ps, thd, psd))
-            if progress is not None and k % report_every == 0:
-                progress(k / n)
+        _rollout(twin, vp, vy, t0, log, encoder_noise, seed, chunk, progress)
     return ReplayResult(out=Path(out), rows=n, clipped_periods=clipped, duration=n * dt)
+
+
+def _rollout(
+    twin: Twin,
+    vp: np.ndarray,
+    vy: np.ndarray,
+    t0: float,
+    log: LogWriter,
+    noise: float,
+    seed: int,
+    chunk: int,
+    progress: Callable[[float], None] | None,
+) -> None:
+    """Step the twin with ``mujoco.rollout`` (MuJoCo's own loop) chunk by chunk.
+
+    The result is the same as calling ``twin.step`` per period (the test checks it to the
+    last bit): rollout runs mj_step on the twin's MjData and leaves it at the final state.
+    """
+    m, d = twin.model, twin.data
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state, spec)
+    n, sub, dt = len(vp), twin.substeps, twin.dt
+    nq = m.nq
+
+    def column(
+        joint: str, table: dict[str, int | None], offset: int
+    ) -> Callable[[np.ndarray], np.ndarray]:
+        adr = table[joint]
+        if adr is None:
+            return lambda states: np.zeros(len(states))
+        return lambda states: states[:, offset + adr]
+
+    q_p, q_y = column("pitch", twin._qadr, 1), column("yaw", twin._qadr, 1)
+    v_p, v_y = column("pitch", twin._vadr, 1 + nq), column("yaw", twin._vadr, 1 + nq)
+    rng = np.random.default_rng(seed)
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        ctrl = np.repeat(np.c_[vp[a:b], vy[a:b]], sub, axis=0)[None]
+        states, _ = rollout.rollout(m, d, state[None], ctrl)
+        post = states[0, sub - 1 :: sub]  # state at the end of each control period
+        pre = np.vstack([state[None], post[:-1]])  # state when each period's row is read
+        state = post[-1].copy()
+        th, ps = q_p(pre), q_y(pre)
+        if noise > 0:
+            th_m, ps_m = twin.calibration.quantize(
+                th + rng.normal(0.0, noise, len(th)), ps + rng.normal(0.0, noise, len(ps))
+            )
+        else:
+            th_m, ps_m = twin.calibration.quantize(th, ps)
+        nan = np.full(b - a, np.nan)
+        rows = np.column_stack(
+            [
+                t0 + np.arange(a, b) * dt,
+                th_m,
+                ps_m,
+                nan,
+                nan,
+                vp[a:b],
+                vy[a:b],
+                th,
+                ps,
+                v_p(pre),
+                v_y(pre),
+            ]
+        )
+        log.extend(rows)
+        if progress is not None:
+            progress(b / n)

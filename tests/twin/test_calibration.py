@@ -34,3 +34,14 @@ def test_resolution_is_the_papers():
     assert cal.counts(
         math.radians(-40.5) + 10.5 * cal.pitch_resolution, -2.5 * cal.yaw_resolution
     ) == (10, -3)
+
+
+def test_vectorised_quantisation_equals_the_scalar_one():
+    import numpy as np
+
+    cal = EncoderCalibration(4096, 8192, 1, -1, pitch_zero=math.radians(-40.5))
+    rng = np.random.default_rng(0)
+    pitch, yaw = rng.uniform(-0.8, 0.7, 500), rng.uniform(-7, 7, 500)
+    mp, my = cal.quantize(pitch, yaw)
+    for k in range(500):
+        assert (mp[k], my[k]) == cal.angles(*cal.counts(pitch[k], yaw[k]))

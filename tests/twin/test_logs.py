@@ -76,3 +76,40 @@ def test_missing_column(tmp_path):
 def test_references_may_be_nan(tmp_path):
     log = read_log(_csv(tmp_path, HEADER + "0,0,0,nan,nan,0,0\n"))
     assert np.isnan(log["pitch_ref"][0])
+
+
+def test_sink_process_writes_the_same_file(tmp_path):
+    rows = np.random.default_rng(0).normal(size=(2500, 8))
+    rows[:, 0] = np.arange(2500) * 1e-3
+    for background in (False, True):
+        path = tmp_path / f"run_{background}.csv"
+        with LogWriter(path, ("x",), background=background) as log:
+            for row in rows:
+                log.append(row)
+        assert json.loads(sidecar_path(path).read_text())["rows"] == 2500
+    a = (tmp_path / "run_False.csv").read_text()
+    b = (tmp_path / "run_True.csv").read_text()
+    assert a == b
+
+
+def test_sink_keeps_sent_blocks_when_the_writer_is_killed(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "run.csv"
+    code = (
+        "import os, signal\n"
+        "from twin.logs import LogWriter\n"
+        f"log = LogWriter({str(path)!r}, background=True, block_rows=100)\n"
+        "for k in range(350):\n"
+        "    log.append([k * 0.001, 0, 0, 0, 0, 0, 0])\n"
+        "os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=False, timeout=60)
+    import time
+
+    for _ in range(100):  # the sink drains after the writer died
+        if len(path.read_text().splitlines()) == 301:
+            break
+        time.sleep(0.05)
+    assert len(read_log(path)) == 300  # three full blocks reached the sink

@@ -33,8 +33,10 @@ def test_replay_equals_stepping_the_twin(tmp_path, rig):
     twin = Twin(rig)
     twin.reset(pitch=-0.3)
     for k in range(len(log)):
-        assert log["pitch_true"][k] == pytest.approx(twin.pitch, abs=1e-8)
-        assert log["pitch"][k] == pytest.approx(twin.measured()[0], abs=1e-8)
+        # The CSV keeps nine significant digits: the same state to that precision.
+        assert log["pitch_true"][k] == pytest.approx(twin.pitch, rel=1e-8, abs=1e-12)
+        assert log["yaw_true"][k] == pytest.approx(twin.yaw, rel=1e-8, abs=1e-12)
+        assert log["pitch"][k] == pytest.approx(twin.measured()[0], rel=1e-8, abs=1e-12)
         v = (
             vp[min(int(k * twin.dt / 0.01 + 1e-9), len(t) - 1)],
             vy[min(int(k * twin.dt / 0.01 + 1e-9), len(t) - 1)],
@@ -42,6 +44,14 @@ def test_replay_equals_stepping_the_twin(tmp_path, rig):
         assert log["v_pitch"][k] == pytest.approx(v[0], abs=1e-7)
         twin.step(*v)
     assert len(log) == round(t[-1] / twin.dt) + 1
+
+
+def test_rollout_chunks_are_seamless(tmp_path, rig):
+    t = np.arange(0, 0.5, 0.001)
+    inp = read_replay_input(write_input(tmp_path / "in.csv", t, 10 + np.sin(t * 30), np.cos(t * 9)))
+    replay(inp, tmp_path / "a.csv", rig, chunk=37)
+    replay(inp, tmp_path / "b.csv", rig, chunk=1000)
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
 
 
 def test_rest_pose_without_pose_columns(tmp_path, rig):
