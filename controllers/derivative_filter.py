@@ -30,20 +30,12 @@ from __future__ import annotations
 
 import math
 
+from controllers._checks import positive
+
 __all__ = ["DEFAULT_CUTOFF_RAD_S", "DEFAULT_DAMPING", "DerivativeFilter"]
 
 DEFAULT_DAMPING = 0.85  # damping ratio of the filter, dimensionless (paper, "Experiment")
 DEFAULT_CUTOFF_RAD_S = 40.0 * math.pi  # cut-off, rad/s (= 20 Hz; the paper prints "Hz")
-
-
-def _positive(value: float, name: str, unit: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a real number, got {value!r}") from None
-    if not (math.isfinite(x) and x > 0.0):
-        raise ValueError(f"{name}: expected a finite value > 0 {unit}, got {x!r}")
-    return x
 
 
 class DerivativeFilter:
@@ -95,9 +87,9 @@ class DerivativeFilter:
         cutoff: float = DEFAULT_CUTOFF_RAD_S,
         damping: float = DEFAULT_DAMPING,
     ) -> None:
-        self.dt = _positive(dt, "dt", "s")
-        self.cutoff = _positive(cutoff, "cutoff", "rad/s")
-        self.damping = _positive(damping, "damping", "(damping ratio)")
+        self.dt = positive(dt, "dt", "s")
+        self.cutoff = positive(cutoff, "cutoff", "rad/s")
+        self.damping = positive(damping, "damping", "(damping ratio)")
         if self.cutoff >= math.pi / self.dt:
             raise ValueError(
                 f"cutoff: expected a cut-off below the Nyquist frequency pi/dt ="

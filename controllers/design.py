@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from controllers._checks import finite
 from controllers.general import gains_from_polynomial, polynomial_from_poles
 
 __all__ = [
@@ -56,16 +57,6 @@ __all__ = [
 ]
 
 SETTLING_FACTOR = 4.0  # 2 % settling rule: Ts = 4 / (zeta omega_n), dimensionless
-
-
-def _finite(value: float, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a real number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ValueError(f"{name}: expected a finite number, got {x!r}")
-    return x
 
 
 def damping_from_overshoot(mp: float) -> float:
@@ -91,7 +82,7 @@ def damping_from_overshoot(mp: float) -> float:
     >>> round(damping_from_overshoot(0.01), 6)
     0.826085
     """
-    x = _finite(mp, "mp")
+    x = finite(mp, "mp")
     if not 0.0 < x < 1.0:
         raise ValueError(f"mp: expected an overshoot fraction in (0, 1), got {x!r}")
     log_mp = math.log(x)
@@ -121,7 +112,7 @@ def overshoot_from_damping(zeta: float) -> float:
     >>> round(overshoot_from_damping(damping_from_overshoot(0.05)), 12)
     0.05
     """
-    z = _finite(zeta, "zeta")
+    z = finite(zeta, "zeta")
     if z < 0.0:
         raise ValueError(f"zeta: expected a damping ratio >= 0, got {z!r}")
     if z >= 1.0:
@@ -153,13 +144,13 @@ class AxisSpec:
     pole_factor: float = 10.0
 
     def __post_init__(self) -> None:
-        mp = _finite(self.overshoot, "overshoot")
+        mp = finite(self.overshoot, "overshoot")
         if not 0.0 < mp < 1.0:
             raise ValueError(f"overshoot: expected a fraction in (0, 1), got {mp!r}")
-        ts = _finite(self.settling, "settling")
+        ts = finite(self.settling, "settling")
         if ts <= 0.0:
             raise ValueError(f"settling: expected a settling time > 0 s, got {ts!r}")
-        pf = _finite(self.pole_factor, "pole_factor")
+        pf = finite(self.pole_factor, "pole_factor")
         if pf <= 0.0:
             raise ValueError(f"pole_factor: expected a factor > 0, got {pf!r}")
         object.__setattr__(self, "overshoot", mp)
@@ -277,10 +268,10 @@ def axis_gains(total_inertia: float, damping: float, spec: AxisSpec) -> tuple[fl
     >>> [round(v, 6) for v in k]  # (s + 1)(s^2 + 2 s + 1/0.64)
     [1.5625, 3.5625, 3.0]
     """
-    jt = _finite(total_inertia, "total_inertia")
+    jt = finite(total_inertia, "total_inertia")
     if jt <= 0.0:
         raise ValueError(f"total_inertia: expected J_eq + m l^2 > 0 kg m^2, got {jt!r}")
-    b_visc = _finite(damping, "damping")
+    b_visc = finite(damping, "damping")
     if b_visc < 0.0:
         raise ValueError(f"damping: expected a viscous friction >= 0 N m s/rad, got {b_visc!r}")
     desired = polynomial_from_poles(design_poles(spec, 3))
@@ -319,7 +310,7 @@ class HeliGains:
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "k3", "k4", "k5", "k6"):
-            object.__setattr__(self, name, _finite(getattr(self, name), name))
+            object.__setattr__(self, name, finite(getattr(self, name), name))
         for name in ("pitch_poles", "yaw_poles"):
             try:
                 poles = tuple(complex(p) for p in getattr(self, name))

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+from controllers._checks import positive, real
 from controllers.derivative_filter import (
     DEFAULT_CUTOFF_RAD_S,
     DEFAULT_DAMPING,
@@ -38,23 +39,6 @@ GravityBias = Literal["paper", "cos", "none"]
 GRAVITY_BIAS_MODES: tuple[str, ...] = ("paper", "cos", "none")
 MIN_TILT_COS = 0.2  # lower clamp of cos(theta) in the yaw tilt compensation, dimensionless
 _SINGULAR_RTOL = 1e-9  # |det K| below this times |K|^2 counts as singular
-
-
-def _real(value: object, name: str) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a real number, got {value!r}") from None
-    if math.isnan(x):
-        raise ValueError(f"{name}: expected a number, got nan")
-    return x
-
-
-def _positive_finite(value: object, name: str, unit: str) -> float:
-    x = _real(value, name)
-    if not (math.isfinite(x) and x > 0.0):
-        raise ValueError(f"{name}: expected a finite value > 0 {unit}, got {x!r}")
-    return x
 
 
 @dataclass(frozen=True)
@@ -117,7 +101,7 @@ class HeliControllerConfig:
         if not isinstance(self.gains, HeliGains):
             raise ValueError(f"gains: expected a HeliGains, got {type(self.gains).__name__}")
         set_ = object.__setattr__
-        set_(self, "dt", _positive_finite(self.dt, "dt", "s"))
+        set_(self, "dt", positive(self.dt, "dt", "s"))
         try:
             rows = [[float(v) for v in row] for row in self.torque_matrix]
         except (TypeError, ValueError):
@@ -131,31 +115,31 @@ class HeliControllerConfig:
         if abs(det) <= _SINGULAR_RTOL * (kpp * kpp + kpy * kpy + kyp * kyp + kyy * kyy):
             raise ValueError("torque_matrix: expected a non-singular matrix (det K = 0)")
         set_(self, "torque_matrix", ((kpp, kpy), (kyp, kyy)))
-        set_(self, "v_pitch_max", _positive_finite(self.v_pitch_max, "v_pitch_max", "V"))
-        set_(self, "v_yaw_max", _positive_finite(self.v_yaw_max, "v_yaw_max", "V"))
-        mgl = _real(self.gravity_torque, "gravity_torque")
+        set_(self, "v_pitch_max", positive(self.v_pitch_max, "v_pitch_max", "V"))
+        set_(self, "v_yaw_max", positive(self.v_yaw_max, "v_yaw_max", "V"))
+        mgl = real(self.gravity_torque, "gravity_torque")
         if not (math.isfinite(mgl) and mgl >= 0.0):
             raise ValueError(f"gravity_torque: expected m g l >= 0 N m, got {mgl!r}")
         set_(self, "gravity_torque", mgl)
-        tt = _real(self.reset_time, "reset_time")
+        tt = real(self.reset_time, "reset_time")
         if not tt > 0.0:
             raise ValueError(f"reset_time: expected Tt > 0 s (inf disables), got {tt!r}")
         set_(self, "reset_time", tt)
-        set_(self, "filter_damping", _positive_finite(self.filter_damping, "filter_damping", ""))
-        set_(self, "filter_cutoff", _positive_finite(self.filter_cutoff, "filter_cutoff", "rad/s"))
+        set_(self, "filter_damping", positive(self.filter_damping, "filter_damping", ""))
+        set_(self, "filter_cutoff", positive(self.filter_cutoff, "filter_cutoff", "rad/s"))
         if self.filter_cutoff >= math.pi / self.dt:
             raise ValueError(
                 f"filter_cutoff: expected a cut-off below pi/dt = {math.pi / self.dt:.6g} rad/s,"
                 f" got {self.filter_cutoff!r}"
             )
-        b = _real(self.setpoint_weight, "setpoint_weight")
+        b = real(self.setpoint_weight, "setpoint_weight")
         if not 0.0 <= b <= 1.0:
             raise ValueError(f"setpoint_weight: expected b in [0, 1], got {b!r}")
         set_(self, "setpoint_weight", b)
         for name in ("pitch_prefilter_tau", "yaw_prefilter_tau"):
             tau = getattr(self, name)
             if tau is not None:
-                set_(self, name, _positive_finite(tau, name, "s (or None)"))
+                set_(self, name, positive(tau, name, "s (or None)"))
         if self.gravity_bias not in GRAVITY_BIAS_MODES:
             raise ValueError(
                 f"gravity_bias: expected one of {', '.join(GRAVITY_BIAS_MODES)},"

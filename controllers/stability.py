@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controllers._checks import finite, non_negative, positive
 from controllers.design import HeliGains
 
 __all__ = [
@@ -52,33 +53,6 @@ __all__ = [
     "slowest_eigenvalue",
     "stability_report",
 ]
-
-
-def _positive(value: float, name: str, unit: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a real number, got {value!r}") from None
-    if not (math.isfinite(x) and x > 0.0):
-        raise ValueError(f"{name}: expected a finite value > 0 {unit}, got {x!r}")
-    return x
-
-
-def _finite(value: float, name: str, unit: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a real number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ValueError(f"{name}: expected a finite value {unit}, got {x!r}")
-    return x
-
-
-def _nonnegative(value: float, name: str, unit: str) -> float:
-    x = _finite(value, name, unit)
-    if x < 0.0:
-        raise ValueError(f"{name}: expected a value >= 0 {unit}, got {x!r}")
-    return x
 
 
 def _square(a: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -139,12 +113,12 @@ def refined_state_matrix(
     """
     if not isinstance(gains, HeliGains):
         raise ValueError(f"gains: expected a HeliGains, got {type(gains).__name__}")
-    a1 = 1.0 / _positive(pitch_inertia_total, "pitch_inertia_total", "kg m^2")
-    a2 = 1.0 / _positive(yaw_inertia_total, "yaw_inertia_total", "kg m^2")
-    bp = _nonnegative(B_p, "B_p", "N m s/rad")
-    by = _nonnegative(B_y, "B_y", "N m s/rad")
-    mgl = _nonnegative(m, "m", "kg") * _finite(g, "g", "m/s^2") * _nonnegative(l, "l", "m")
-    td = _finite(theta_d, "theta_d", "rad")
+    a1 = 1.0 / positive(pitch_inertia_total, "pitch_inertia_total", "kg m^2")
+    a2 = 1.0 / positive(yaw_inertia_total, "yaw_inertia_total", "kg m^2")
+    bp = non_negative(B_p, "B_p", "N m s/rad")
+    by = non_negative(B_y, "B_y", "N m s/rad")
+    mgl = non_negative(m, "m", "kg") * finite(g, "g", "m/s^2") * non_negative(l, "l", "m")
+    td = finite(theta_d, "theta_d", "rad")
     A = np.zeros((6, 6))
     A[0, 2] = A[1, 3] = A[2, 4] = A[3, 5] = 1.0
     A[4, 0] = -a1 * gains.k1
@@ -180,8 +154,8 @@ def bias_torque(m: float, g: float, l: float, theta_d: float) -> float:
     >>> bias_torque(1.0, 10.0, 0.1, 0.0)
     1.0
     """
-    mgl = _nonnegative(m, "m", "kg") * _finite(g, "g", "m/s^2") * _nonnegative(l, "l", "m")
-    td = _finite(theta_d, "theta_d", "rad")
+    mgl = non_negative(m, "m", "kg") * finite(g, "g", "m/s^2") * non_negative(l, "l", "m")
+    td = finite(theta_d, "theta_d", "rad")
     return mgl * (1.0 - 0.5 * td * td)
 
 
@@ -209,7 +183,7 @@ def constant_term(
         Zero except row 5: ``-alpha1 m g l + alpha1 m g l theta_d^2 / 2``
         ``= -alpha1 * bias_torque(m, g, l, theta_d)``.
     """
-    a1 = 1.0 / _positive(pitch_inertia_total, "pitch_inertia_total", "kg m^2")
+    a1 = 1.0 / positive(pitch_inertia_total, "pitch_inertia_total", "kg m^2")
     c = np.zeros(6)
     c[4] = -a1 * bias_torque(m, g, l, theta_d)
     return c
@@ -258,12 +232,12 @@ def nonlinear_term(
         raise ValueError("Z: expected 6 real numbers [z1..z6]") from None
     if z.shape != (6,):
         raise ValueError(f"Z: expected shape (6,) [z1..z6], got {z.shape}")
-    a1 = 1.0 / _positive(pitch_inertia_total, "pitch_inertia_total", "kg m^2")
-    a2 = 1.0 / _positive(yaw_inertia_total, "yaw_inertia_total", "kg m^2")
-    m = _nonnegative(m, "m", "kg")
-    g = _finite(g, "g", "m/s^2")
-    l = _nonnegative(l, "l", "m")
-    td = _finite(theta_d, "theta_d", "rad")
+    a1 = 1.0 / positive(pitch_inertia_total, "pitch_inertia_total", "kg m^2")
+    a2 = 1.0 / positive(yaw_inertia_total, "yaw_inertia_total", "kg m^2")
+    m = non_negative(m, "m", "kg")
+    g = finite(g, "g", "m/s^2")
+    l = non_negative(l, "l", "m")
+    td = finite(theta_d, "theta_d", "rad")
     z3, z5, z6 = float(z[2]), float(z[4]), float(z[5])
     ml2 = m * l * l
     n = np.zeros(6)
@@ -344,12 +318,12 @@ def kappa(
     gravity term ``a1 m g l / 2`` dominates them and the bound still holds for the
     corrected :func:`nonlinear_term` on ``||Z|| <= 1`` (tested).
     """
-    a1 = 1.0 / _positive(pitch_inertia_total, "pitch_inertia_total", "kg m^2")
-    a2 = 1.0 / _positive(yaw_inertia_total, "yaw_inertia_total", "kg m^2")
-    m = _nonnegative(m, "m", "kg")
-    g = _finite(g, "g", "m/s^2")
-    l = _nonnegative(l, "l", "m")
-    t = abs(_finite(theta_d, "theta_d", "rad"))
+    a1 = 1.0 / positive(pitch_inertia_total, "pitch_inertia_total", "kg m^2")
+    a2 = 1.0 / positive(yaw_inertia_total, "yaw_inertia_total", "kg m^2")
+    m = non_negative(m, "m", "kg")
+    g = finite(g, "g", "m/s^2")
+    l = non_negative(l, "l", "m")
+    t = abs(finite(theta_d, "theta_d", "rad"))
     ml2 = m * l * l
     row5 = a1 * m * g * l / 2.0 + 2.0 * a1 * ml2 * t + a1 * ml2 * t * t
     row6 = 3.0 * a2 * ml2 + 2.0 * a2 * ml2 * t + a2 * ml2 * t * t
@@ -386,9 +360,9 @@ def certified_radius(beta_: float, kappa_: float, decay: float) -> tuple[float, 
     >>> certified_radius(1.0, 1.0, 4.0)
     (1.0, 2.0)
     """
-    b = _positive(beta_, "beta_", "")
-    k = _positive(kappa_, "kappa_", "")
-    lam = _positive(decay, "decay", "1/s")
+    b = positive(beta_, "beta_", "")
+    k = positive(kappa_, "kappa_", "")
+    lam = positive(decay, "decay", "1/s")
     return lam / (4.0 * b * b * k), lam / (2.0 * b * k)
 
 
