@@ -238,6 +238,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_control(sub, rig_flag)
 
+    from helitwin.cmd_emulate import register as register_emulate
+
+    register_emulate(sub)
+
     p = add("bench", cmd_bench, "benchmarks: loop costs as ratios against raw mj_step")
     p.add_argument("--duration", type=positive_float, default=10.0, help="simulated s per run")
     p.add_argument("--repeats", type=int, default=3, help="runs per figure (median)")

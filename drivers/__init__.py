@@ -1,0 +1,22 @@
+"""Talking to a 2 DOF helicopter rig: the real one, or the twin behind the same interface.
+
+Three layers, as in moteus and python-can (/work/shared/STYLE.md):
+
+transport
+    ``can.Bus`` (python-can, any interface) and ``serial.Serial`` (pyserial, any URL) move
+    frames and bytes; nothing here re-implements them.
+protocol
+    Pure functions, golden-byte tested: :mod:`drivers.can_protocol` (messages in
+    ``helitwin.dbc``, encoded with cantools) and :mod:`drivers.serial_protocol` (COBS frames
+    with a CRC-16), both over the message types of :mod:`drivers.messages`; the wire format
+    is documented in ``PROTOCOL.md``.
+device API
+    :class:`drivers.interface.RigInterface` (lifecycle, ``read``/``write``/``idle``) with three
+    implementations: :mod:`drivers.twin_rig`, :mod:`drivers.can_rig`,
+    :mod:`drivers.serial_rig`; :func:`drivers.loop.run_loop` runs an experiment on any of them.
+
+The rig side lives here too, for the emulator: :mod:`drivers.firmware` (watchdog, e-stop,
+clamp), :mod:`drivers.slcan` (the Lawicel ASCII protocol, device side) and
+:mod:`drivers.emulator` (the twin in real time on a pseudo-terminal). Imports flow one way:
+``drivers`` may import ``twin`` and ``controllers``, never the reverse.
+"""

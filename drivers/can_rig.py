@@ -1,0 +1,148 @@
+"""The rig on a CAN bus (python-can, any interface): :mod:`drivers.can_protocol` frames.
+
+The bus is chosen as python-can chooses it: ``interface``/``channel``/``bitrate`` and any
+interface-specific keywords, or, when they are None, python-can's own configuration
+(``~/.canrc``, ``can.ini``, the ``CAN_INTERFACE``/``CAN_CHANNEL``/``CAN_BITRATE`` environment
+variables). A USB-CAN adapter speaking slcan (and the emulator) is
+``CanRig(interface="slcan", channel="/dev/ttyACM0", bitrate=1_000_000)``; SocketCAN is
+``interface="socketcan", channel="can0"``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import can
+
+from drivers import can_protocol
+from drivers.interface import LinkLost, RigInterface
+from drivers.messages import Message
+from twin.rig import RigParams, load_rig
+
+__all__ = ["DEFAULT_BITRATE", "CanRig"]
+
+DEFAULT_BITRATE = 1_000_000  # bit/s
+_NODE_MASK = 0x7E0  # the node-id bits of an 11-bit id
+_MAX_FRAMES_PER_RECEIVE = 16  # frames decoded per _receive() call before returning
+
+
+class CanRig(RigInterface):
+    """A rig on a CAN bus.
+
+    Parameters
+    ----------
+    params
+        The rig's parameters (the reference rig if None).
+    node_id
+        The rig's node id (0..63).
+    interface, channel, bitrate
+        As for ``can.Bus``; None defers to python-can's configuration.
+    bus
+        An already made bus to use (tests: ``interface="virtual"``); it is shut down with the
+        rig.
+    **bus_kwargs
+        Passed to ``can.Bus`` (e.g. ``sleep_after_open=0`` for slcan on a pty).
+    """
+
+    WRAP_BITS = (16, 16, 24)
+
+    def __init__(
+        self,
+        params: RigParams | None = None,
+        *,
+        node_id: int = can_protocol.DEFAULT_NODE_ID,
+        interface: str | None = None,
+        channel: str | None = None,
+        bitrate: int | None = None,
+        bus: can.BusABC | None = None,
+        **bus_kwargs: Any,
+    ) -> None:
+        super().__init__(params if params is not None else load_rig().params)
+        can_protocol.arbitration_id(node_id, 0)  # validates the node id
+        self.node_id = node_id
+        self.bus = bus
+        self._bus_args: dict[str, Any] = {
+            k: v
+            for k, v in (("interface", interface), ("channel", channel), ("bitrate", bitrate))
+            if v is not None
+        }
+        self._bus_args.update(bus_kwargs)
+        self._counters.update({"bad_frames": 0, "foreign_frames": 0})
+
+    @property
+    def description(self) -> str:
+        where = self._bus_args.get("channel") or (self.bus.channel_info if self.bus else "?")
+        kind = self._bus_args.get("interface", "can")
+        return f"CAN rig node {self.node_id} on {kind} {where}"
+
+    def _connect(self) -> None:
+        if self.bus is None:
+            flt = [{"can_id": self.node_id << 5, "can_mask": _NODE_MASK, "extended": False}]
+            try:
+                self.bus = can.Bus(can_filters=flt, **self._bus_args)
+            except (can.CanError, OSError, ValueError) as exc:
+                raise LinkLost(f"{self.description}: cannot open the bus: {exc}") from None
+        self._drain_stale()
+
+    def _drain_stale(self) -> None:
+        assert self.bus is not None
+        for _ in range(10_000):  # frames queued before we listened
+            try:
+                if self.bus.recv(0.0) is None:
+                    return
+            except (ValueError, IndexError):
+                continue
+            except can.CanError as exc:
+                raise LinkLost(f"{self.description}: {exc}") from None
+
+    def _close(self) -> None:
+        if self.bus is not None:
+            try:
+                self.bus.shutdown()
+            except Exception:  # the adapter may already be gone
+                pass
+
+    def _send(self, message: Message) -> None:
+        assert self.bus is not None
+        arb_id, data = can_protocol.encode(message, self.node_id)
+        msg = can.Message(arbitration_id=arb_id, data=data, is_extended_id=False)
+        try:
+            self.bus.send(msg)
+        except (can.CanError, OSError) as exc:
+            raise LinkLost(f"{self.description}: link lost (send failed): {exc}") from None
+
+    def _receive(self, timeout: float) -> list[Message]:
+        assert self.bus is not None
+        out: list[Message] = []
+        wait: float = timeout
+        while True:
+            try:
+                frame = self.bus.recv(wait)
+            except (ValueError, IndexError):  # a line python-can's parser could not read
+                self._counters["bad_frames"] += 1
+                continue
+            except can.CanOperationError as exc:
+                if isinstance(exc.__cause__, ValueError | IndexError):  # slcan: garbled bytes
+                    self._counters["bad_frames"] += 1
+                    continue
+                raise LinkLost(f"{self.description}: link lost: {exc}") from None
+            except can.CanError as exc:
+                raise LinkLost(f"{self.description}: link lost: {exc}") from None
+            if frame is None:
+                return out
+            wait = 0.0
+            if frame.is_error_frame or frame.is_remote_frame or frame.is_extended_id:
+                self._counters["foreign_frames"] += 1
+                continue
+            if (frame.arbitration_id >> 5) != self.node_id:
+                self._counters["foreign_frames"] += 1
+                continue
+            try:
+                out.append(
+                    can_protocol.decode(frame.arbitration_id, bytes(frame.data), self.node_id)
+                )
+            except can_protocol.CanDecodeError:
+                self._counters["bad_frames"] += 1
+                continue
+            if len(out) >= _MAX_FRAMES_PER_RECEIVE:
+                return out

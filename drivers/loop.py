@@ -1,0 +1,346 @@
+"""The experiment loop on any rig interface: read, control, write, log, stop safely.
+
+:func:`run_loop` is paced either by the rig's telemetry (each new sample starts a period, as
+Quanser's HIL task reads pace their loop) or by a host timer (each period polls the newest
+sample). Every period is logged with :class:`twin.logs.LogWriter` (the base columns, the
+voltages as sent after the limits, and the rig clock, host clock, sequence, status and
+fault bits); the sidecar gets the timing (period and jitter percentiles, overruns, late and
+missing samples) and the link's error counters.
+
+Any fault ends the run the same way: 0 V, deactivate, flush the log, and one
+:class:`drivers.interface.RigFault` line saying what happened. Faults: telemetry older than
+``stale_after_s``, the link lost, a fault bit from the rig, an encoder jump no motion could
+make, pitch beyond a soft limit, Ctrl-C, SIGTERM, or an exception from the controller.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from drivers.interface import (
+    LifecycleState,
+    RigFault,
+    RigInterface,
+    RigSample,
+    describe_faults,
+)
+from twin.logs import LogWriter
+
+__all__ = [
+    "EXTRA_COLUMNS",
+    "MAX_RATE_RAD_S",
+    "STALE_AFTER_S",
+    "Controller",
+    "LoopResult",
+    "Reference",
+    "default_soft_limits",
+    "run_loop",
+]
+
+STALE_AFTER_S = 0.02  # telemetry older than this is a fault, s
+MAX_RATE_RAD_S = 50.0  # an encoder step faster than this (rad/s) is a glitch, not motion
+SOFT_LIMIT_MARGIN_RAD = math.radians(3.0)  # default soft limits inside/outside the stops, rad
+EXTRA_COLUMNS = ("rig_time", "host_time", "sequence", "status", "faults")
+Pacing = Literal["telemetry", "timer"]
+Reference = Callable[[float], tuple[float, float]]  # t (s) -> (pitch_ref, yaw_ref) (rad)
+
+
+class Controller(Protocol):
+    """What the loop needs of a controller (controllers.helicopter.HeliController has it)."""
+
+    def reset(self, pitch: float, yaw: float) -> None:
+        """Start from the measured angles (rad)."""
+        ...
+
+    def update(
+        self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
+    ) -> tuple[float, float]:
+        """Voltages (V) for one control period from measured angles and references (rad)."""
+        ...
+
+
+@dataclass
+class LoopResult:
+    """How a run went (also in the log's sidecar)."""
+
+    log_path: Path
+    rows: int
+    duration_s: float  # logged time span, s
+    status: str  # "complete" or "fault: ..."
+    timing: dict[str, Any] = field(default_factory=dict)
+    errors: dict[str, int] = field(default_factory=dict)
+
+
+class _Terminated(Exception):
+    """SIGTERM arrived (raised from the signal handler in the main thread)."""
+
+
+def default_soft_limits(rig: RigInterface) -> tuple[float, float]:
+    """Pitch soft limits (rad): below the rest pose on the lower stop (it is where the run
+    starts), and :data:`SOFT_LIMIT_MARGIN_RAD` short of the upper stop."""
+    p = rig.params
+    return p.pitch_min - SOFT_LIMIT_MARGIN_RAD, p.pitch_max - SOFT_LIMIT_MARGIN_RAD
+
+
+def _percentiles_ms(values: np.ndarray) -> dict[str, float]:
+    if len(values) == 0:
+        return {}
+    q = np.percentile(values, [50, 95, 99]) * 1e3
+    return {
+        "p50_ms": float(q[0]),
+        "p95_ms": float(q[1]),
+        "p99_ms": float(q[2]),
+        "max_ms": float(values.max() * 1e3),
+    }
+
+
+def run_loop(
+    rig: RigInterface,
+    controller: Controller,
+    reference: Reference,
+    duration: float,
+    log_path: str | Path,
+    metadata: dict[str, Any] | None = None,
+    *,
+    pacing: Pacing = "telemetry",
+    soft_limits: tuple[float, float] | None = None,
+    stale_after_s: float = STALE_AFTER_S,
+    period_s: float | None = None,
+) -> LoopResult:
+    """Run ``controller`` on ``rig`` for ``duration`` seconds, logging every period.
+
+    Parameters
+    ----------
+    rig
+        Any rig interface; connected here if it is not. It is activated at the start and
+        left connected, deactivated and at 0 V at the end, whatever happens.
+    controller
+        ``reset(pitch, yaw)`` once, then ``update(pitch, yaw, pitch_ref, yaw_ref)`` each
+        period (rad in, V out).
+    reference
+        ``t (s) -> (pitch_ref, yaw_ref)`` (rad).
+    duration
+        Length of the run (s of loop time).
+    log_path
+        CSV log; the JSON sidecar goes beside it.
+    metadata
+        Extra sidecar entries.
+    pacing
+        ``"telemetry"``: a period per new sample; ``"timer"``: a period per host timer tick
+        of ``period_s``, using the newest sample.
+    soft_limits
+        ``(pitch_min, pitch_max)`` (rad); :func:`default_soft_limits` if None.
+    stale_after_s
+        Telemetry older than this (s) is a fault.
+    period_s
+        Control period (s); the rig's (1 / control_rate) if None.
+
+    Returns
+    -------
+    LoopResult
+        The run completed.
+
+    Raises
+    ------
+    RigFault
+        The run ended early; one line says why, at what time, and where the log is.
+    """
+    if pacing not in ("telemetry", "timer"):
+        raise ValueError(f"pacing must be 'telemetry' or 'timer', got {pacing!r}")
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+    period = period_s if period_s is not None else rig.params.control_period
+    lo, hi = soft_limits if soft_limits is not None else default_soft_limits(rig)
+    cal = rig.calibration
+    max_step = (
+        MAX_RATE_RAD_S * cal.pitch_cpr / (2 * math.pi),
+        MAX_RATE_RAD_S * cal.yaw_cpr / (2 * math.pi),
+    )  # counts per second
+    n_max = int(duration / period * 1.5) + 1000
+    periods = np.zeros(n_max)  # host time between period starts, s
+    compute = np.zeros(n_max)  # host time from sample receipt to command sent, s
+    counters = {"overruns": 0, "late_samples": 0, "missing_samples": 0}
+    meta = {
+        **rig.metadata(),
+        "pacing": pacing,
+        "period_s": period,
+        "soft_limits_rad": [lo, hi],
+        "stale_after_s": stale_after_s,
+        **(metadata or {}),
+    }
+    writer = LogWriter(log_path, EXTRA_COLUMNS, meta)
+    old_handler: Any = None
+    in_main = threading.current_thread() is threading.main_thread()
+    if in_main:
+
+        def on_term(signum: int, frame: FrameType | None) -> None:
+            raise _Terminated
+
+        old_handler = signal.signal(signal.SIGTERM, on_term)
+    n = 0
+    t = 0.0
+    fault: str | None = None
+    cause: BaseException | None = None
+    try:
+        rig.connect()
+        rig.activate()
+        first = rig.read(stale_after_s * 5)
+        controller.reset(*rig.angles(first))
+        host0 = time.monotonic()
+        rig0 = first.timestamp
+        sample = first
+        prev = first
+        last_start = host0
+        next_tick = host0
+        while True:
+            if pacing == "telemetry":
+                if n:
+                    sample = rig.read(stale_after_s)
+                start = time.monotonic()
+                t = sample.timestamp - rig0
+            else:
+                if n:
+                    next_tick += period
+                    delay = next_tick - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                    new = rig.poll()
+                    if new is None:
+                        counters["missing_samples"] += 1
+                    else:
+                        sample = new
+                start = time.monotonic()
+                t = n * period
+                if start - sample.received > stale_after_s:
+                    raise RigFault(
+                        f"telemetry stale: newest sample is {(start - sample.received) * 1e3:.0f}"
+                        f" ms old (limit {stale_after_s * 1e3:.0f} ms)"
+                    )
+            if t >= duration:
+                break
+            if n:
+                periods[n - 1] = start - last_start
+                if start - sample.received > period:
+                    counters["late_samples"] += 1
+            last_start = start
+            _check(sample, prev, rig, lo, hi, max_step)
+            prev = sample
+            pitch, yaw = rig.angles(sample)
+            pitch_ref, yaw_ref = reference(t)
+            v_pitch, v_yaw = controller.update(pitch, yaw, pitch_ref, yaw_ref)
+            vp, vy = rig.write(v_pitch, v_yaw)
+            done = time.monotonic()
+            compute[n] = done - start
+            if done - start > period:
+                counters["overruns"] += 1
+            writer.append(
+                (
+                    t,
+                    pitch,
+                    yaw,
+                    pitch_ref,
+                    yaw_ref,
+                    vp,
+                    vy,
+                    sample.timestamp,
+                    start - host0,
+                    sample.sequence,
+                    sample.status,
+                    sample.faults,
+                )
+            )
+            n += 1
+            if n >= n_max:
+                raise RigFault(f"loop ran {n} periods in {duration} s: the pacing is broken")
+    except RigFault as exc:
+        fault, cause = str(exc), exc
+    except KeyboardInterrupt as exc:
+        fault, cause = "interrupted by Ctrl-C", exc
+    except _Terminated as exc:
+        fault, cause = "stopped by SIGTERM", exc
+    except Exception as exc:  # the controller or reference failed: stop the motors first
+        fault, cause = f"{type(exc).__name__}: {exc}", exc
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, old_handler)
+        _stop_motors(rig)
+        timing = {
+            "periods": n,
+            "nominal_period_ms": period * 1e3,
+            "period": _percentiles_ms(periods[: max(0, n - 1)]),
+            "jitter": _percentiles_ms(np.abs(periods[: max(0, n - 1)] - period)),
+            "compute": _percentiles_ms(compute[:n]),
+            **counters,
+        }
+        try:
+            errors = rig.errors()
+        except Exception:
+            errors = {}
+        writer.update(timing=timing, errors=errors, fault=fault)
+        status = "complete" if fault is None else f"fault: {fault}"
+        writer.close(status)
+    if fault is not None:
+        prefix = "" if fault.startswith(rig.description) else f"{rig.description}: "
+        raise RigFault(
+            f"{prefix}{fault} (at t = {t:.3f} s); motors commanded to 0 V, "
+            f"log {writer.path} flushed with {writer.rows} rows"
+        ) from cause
+    return LoopResult(
+        log_path=writer.path,
+        rows=writer.rows,
+        duration_s=t,
+        status=status,
+        timing=timing,
+        errors=errors,
+    )
+
+
+def _check(
+    s: RigSample,
+    prev: RigSample,
+    rig: RigInterface,
+    lo: float,
+    hi: float,
+    max_step: tuple[float, float],
+) -> None:
+    """Raise :class:`RigFault` if the sample shows a fault, a jump or a soft-limit breach."""
+    if s.faults:
+        raise RigFault(f"rig reports fault {describe_faults(s.faults)}")
+    if not s.enabled:
+        raise RigFault("rig reports motors disabled")
+    dt = max(s.timestamp - prev.timestamp, 1e-3)
+    slack = 2  # quantisation, counts
+    if (
+        abs(s.pitch_counts - prev.pitch_counts) > max_step[0] * dt + slack
+        or abs(s.yaw_counts - prev.yaw_counts) > max_step[1] * dt + slack
+    ):
+        raise RigFault(
+            f"encoder jump: counts ({prev.pitch_counts}, {prev.yaw_counts}) -> "
+            f"({s.pitch_counts}, {s.yaw_counts}) in {dt * 1e3:.0f} ms"
+        )
+    pitch, _ = rig.angles(s)
+    if not lo <= pitch <= hi:
+        raise RigFault(
+            f"pitch {math.degrees(pitch):.1f} deg past the soft limits "
+            f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
+        )
+
+
+def _stop_motors(rig: RigInterface) -> None:
+    """0 V and deactivate, tolerating a dead link (the rig's watchdog covers that case)."""
+    if rig.state == LifecycleState.ACTIVE:
+        for step in (rig.idle, rig.deactivate):
+            try:
+                step()
+            except Exception:
+                rig.state = LifecycleState.INACTIVE

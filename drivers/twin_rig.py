@@ -1,0 +1,100 @@
+"""The twin behind the rig interface: the same firmware logic, no link.
+
+:class:`TwinRig` runs :class:`twin.sim.Twin` with :class:`drivers.firmware.RigFirmware` in
+the caller's thread. One rig tick (``twin.dt``, 1 ms) is: the firmware's watchdog and clamp,
+``Twin.step`` with its voltages, a telemetry sample of the encoders.
+
+``realtime=False`` (the default) runs as fast as possible: each wait in ``read()`` is one
+tick, so the loop sees a rig that is always exactly on time (a zero-order hold of each
+command for one period). ``realtime=True`` paces the ticks to the wall clock: a host that is
+late finds several ticks done and their samples superseded, as on the real rig.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from drivers.firmware import COMMAND_TIMEOUT_S, RigFirmware
+from drivers.interface import RigInterface
+from drivers.messages import TICK_S, Message
+from twin.sim import Twin
+
+__all__ = ["TwinRig"]
+
+
+class TwinRig(RigInterface):
+    """The digital twin as a rig.
+
+    Parameters
+    ----------
+    twin
+        The simulation (a fresh :class:`twin.sim.Twin` of the reference rig if None). It is
+        used as it is: reset it beforehand to choose the initial pose.
+    realtime
+        Pace the ticks to the wall clock (True) or run as fast as possible (False).
+    command_timeout_s
+        The firmware's watchdog period (s).
+    """
+
+    CONFIRM_BY_HEARTBEAT = False  # no link, no samples in flight
+
+    def __init__(
+        self,
+        twin: Twin | None = None,
+        *,
+        realtime: bool = False,
+        command_timeout_s: float = COMMAND_TIMEOUT_S,
+    ) -> None:
+        self.twin = twin if twin is not None else Twin()
+        super().__init__(self.twin.params)
+        if not math.isclose(self.twin.dt, TICK_S):
+            raise ValueError(f"the rig clock ticks at {TICK_S} s, the twin at {self.twin.dt} s")
+        self.realtime = realtime
+        self.firmware = RigFirmware(
+            self.params.v_pitch_max, self.params.v_yaw_max, command_timeout_s=command_timeout_s
+        )
+        self._tick = 0
+        self._t0 = 0.0  # wall clock (monotonic, s) of tick 0 in realtime mode
+
+    @property
+    def description(self) -> str:
+        mode = "real time" if self.realtime else "as fast as possible"
+        return f"twin rig {self.params.name} ({mode})"
+
+    def _connect(self) -> None:
+        self._tick = round(self.twin.time / TICK_S)
+        self._t0 = time.monotonic() - self._tick * TICK_S
+
+    def _close(self) -> None:
+        self.twin.step(0.0, 0.0)  # leave the motors at 0 V
+
+    def _send(self, message: Message) -> None:
+        self.firmware.receive(message, self._tick * TICK_S)
+
+    def _step(self) -> None:
+        fw = self.firmware
+        vp, vy = fw.tick(self._tick * TICK_S)
+        self.twin.step(vp, vy)
+        self._tick += 1
+
+    def _receive(self, timeout: float) -> list[Message]:
+        if not self.realtime:
+            if timeout <= 0:
+                return []  # time passes only while the host waits
+            self._step()
+        else:
+            due = math.floor((time.monotonic() - self._t0) / TICK_S)
+            if due <= self._tick:
+                wait = self._t0 + (self._tick + 1) * TICK_S - time.monotonic()
+                if wait > timeout:
+                    if timeout > 0:
+                        time.sleep(timeout)
+                    return []
+                if wait > 0:
+                    time.sleep(wait)
+                due = self._tick + 1
+            while self._tick < due:
+                self._step()
+        pc, yc = self.twin.counts()
+        return [self.firmware.telemetry(self._tick, pc, yc)]

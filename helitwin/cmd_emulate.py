@@ -1,0 +1,147 @@
+"""``helitwin emulate``: the rig emulator on a pseudo-terminal (see drivers/emulator.py).
+
+Prints ``device /dev/pts/N`` (one line, flushed) and runs the twin in real time behind the
+rig side of the chosen protocol until Ctrl-C, SIGTERM, ``--duration`` or the injected
+``--disconnect-after``; then prints one line of statistics on stderr. Connect with::
+
+    CanRig(interface="slcan", channel="/dev/pts/N", bitrate=1_000_000, sleep_after_open=0)
+    SerialRig("/dev/pts/N")
+
+The lead wires it into helitwin/cli.py with ``cmd_emulate.register(sub)``; it also runs on
+its own as ``python -m helitwin.cmd_emulate``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from types import FrameType
+from typing import Any
+
+from twin.errors import UserError
+
+__all__ = ["cmd_emulate", "register"]
+
+
+def _number(text: str, *, low: float, high: float = math.inf, unit: str = "") -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (low <= value <= high and math.isfinite(value)):
+        bound = f"{low}..{high}" if math.isfinite(high) else f">= {low}"
+        raise argparse.ArgumentTypeError(f"expected a number {bound}{unit}, got {text!r}")
+    return value
+
+
+def _pct(text: str) -> float:
+    return _number(text, low=0.0, high=100.0, unit=" %")
+
+
+def _ms(text: str) -> float:
+    return _number(text, low=0.0, unit=" ms")
+
+
+def _seconds(text: str) -> float:
+    value = _number(text, low=0.0, unit=" s")
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
+def cmd_emulate(args: argparse.Namespace) -> int:
+    """Run the emulator (handler of ``helitwin emulate``); returns the exit code."""
+    from drivers.emulator import Emulator, LinkFaults
+    from twin.rig import load_rig
+    from twin.sim import Twin
+
+    rig = load_rig(args.rig) if args.rig else load_rig()
+    faults = LinkFaults(
+        drop_pct=args.drop,
+        corrupt_pct=args.corrupt,
+        latency_s=args.latency / 1e3,
+        jitter_s=args.jitter / 1e3,
+        disconnect_after_s=args.disconnect_after,
+        seed=args.seed,
+    )
+    emu = Emulator(
+        args.transport,
+        Twin(rig, encoder_noise=args.noise, seed=args.seed),
+        faults=faults,
+        node_id=args.node_id,
+        telemetry_decimation=args.decimation,
+    )
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        with emu:
+            print(f"device {emu.device}", flush=True)
+            stats = emu.run(duration_s=args.duration, stop=stop)
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    summary: dict[str, Any] = {"transport": args.transport, **stats.as_dict()}
+    print(f"emulator: {json.dumps(summary)}", file=sys.stderr, flush=True)
+    return 0
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``emulate`` to the ``helitwin`` subcommands; returns its parser."""
+    text = "emulate the rig: the twin in real time behind the rig protocol on a pty"
+    p: argparse.ArgumentParser = subparsers.add_parser("emulate", help=text, description=text)
+    p.set_defaults(handler=cmd_emulate)
+    p.add_argument(
+        "--transport",
+        choices=("slcan", "serial"),
+        required=True,
+        help="slcan: a USB-CAN adapter (python-can interface 'slcan'); serial: COBS frames",
+    )
+    p.add_argument("--rig", metavar="CONFIG", help="rig config (TOML); default: the reference")
+    p.add_argument("--drop", type=_pct, default=0.0, metavar="PCT", help="frames dropped, %%")
+    p.add_argument("--corrupt", type=_pct, default=0.0, metavar="PCT", help="frames corrupted, %%")
+    p.add_argument("--latency", type=_ms, default=0.0, metavar="MS", help="added delay, ms")
+    p.add_argument("--jitter", type=_ms, default=0.0, metavar="MS", help="extra delay U(0,MS)")
+    p.add_argument(
+        "--disconnect-after",
+        type=_seconds,
+        default=None,
+        metavar="S",
+        help="close the device after S seconds",
+    )
+    p.add_argument("--duration", type=_seconds, default=None, metavar="S", help="stop after S s")
+    p.add_argument("--node-id", type=int, default=1, help="CAN node id of the rig (slcan)")
+    p.add_argument(
+        "--decimation",
+        type=int,
+        default=None,
+        metavar="N",
+        help="telemetry every N ticks (default: per transport, see drivers/PROTOCOL.md)",
+    )
+    p.add_argument("--noise", type=float, default=0.0, help="encoder noise, rad")
+    p.add_argument("--seed", type=int, default=0, help="seed of noise and injected faults")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m helitwin.cmd_emulate``: the subcommand on its own."""
+    parser = argparse.ArgumentParser(prog="helitwin")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["emulate", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.handler(args))
+    except UserError as exc:
+        print(f"helitwin: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

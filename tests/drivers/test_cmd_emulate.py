@@ -1,0 +1,55 @@
+"""``helitwin emulate``: the parser, user errors, and a short run in a subprocess."""
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from helitwin import cmd_emulate
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    cmd_emulate.register(parser.add_subparsers(dest="command"))
+    return parser.parse_args(["emulate", *argv])
+
+
+def test_flags():
+    args = parse("--transport", "slcan", "--drop", "1", "--latency", "2", "--jitter", "0.5")
+    assert (args.transport, args.drop, args.latency, args.jitter) == ("slcan", 1.0, 2.0, 0.5)
+    assert args.handler is cmd_emulate.cmd_emulate
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--transport", "usb"], ["--transport", "serial", "--drop", "150"], ["--latency", "-1"]],
+)
+def test_bad_flags_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        parse(*argv)
+    assert info.value.code == 2
+
+
+def test_runs_for_a_duration_and_prints_the_device():
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "helitwin.cmd_emulate",
+            "--transport",
+            "serial",
+            "--duration",
+            "0.3",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0
+    assert out.stdout.startswith("device /dev/pts/") and len(out.stdout.splitlines()) == 1
+    assert '"ended": "duration"' in out.stderr

@@ -1,0 +1,109 @@
+"""End to end through the emulator on a pty: python-can's slcan interface and pyserial.
+
+Each test starts ``python -m helitwin.cmd_emulate`` in a subprocess (the fixture stops it)
+and runs short real-time experiments with the stand-in PD controller.
+"""
+
+import json
+import os
+
+import pytest
+
+from drivers.can_rig import CanRig
+from drivers.interface import RigFault
+from drivers.loop import run_loop
+from drivers.messages import Fault
+from drivers.serial_rig import SerialRig
+from twin.logs import read_log, sidecar_path
+
+
+def make_rig(transport: str, device: str):
+    if transport == "slcan":
+        return CanRig(interface="slcan", channel=device, bitrate=1_000_000, sleep_after_open=0)
+    return SerialRig(device)
+
+
+def hold(t: float) -> tuple[float, float]:
+    return 0.0, 0.0
+
+
+# The machine is shared (2 cores): a 20 ms scheduling stall of the emulator process is a
+# test-environment artefact, not what these tests check, so they allow 100 ms.
+STALE_S = 0.1
+
+
+@pytest.mark.parametrize("transport", ["slcan", "serial"])
+def test_closed_loop_run(tmp_path, emulator, pd, transport):
+    emu = emulator("--transport", transport)
+    with make_rig(transport, emu.device) as rig:
+        result = run_loop(rig, pd, hold, 1.5, tmp_path / "run.csv", stale_after_s=STALE_S)
+    log = read_log(tmp_path / "run.csv")
+    assert result.status == "complete" and len(log) > 1000
+    assert abs(log["pitch"][-300:]).max() < 0.05  # rad: held near the reference
+    assert result.timing["period"]["p50_ms"] == pytest.approx(1.0, abs=0.5)
+    stats = json.loads(emu.stop().strip().splitlines()[-1].removeprefix("emulator: "))
+    assert stats["frames_rx"] > 1000 and stats["watchdog_trips"] == 0
+
+
+@pytest.mark.parametrize("transport", ["slcan", "serial"])
+def test_dropped_and_corrupted_frames_are_counted(tmp_path, emulator, pd, transport):
+    emu = emulator("--transport", transport, "--drop", "1", "--corrupt", "1", "--seed", "3")
+    with make_rig(transport, emu.device) as rig:
+        result = run_loop(rig, pd, hold, 2.0, tmp_path / "run.csv", stale_after_s=STALE_S)
+    assert result.status == "complete"
+    errors = result.errors
+    assert errors["bad_frames"] > 0
+    assert errors["ticks_missed"] > 0  # the dropped and corrupted telemetry
+    assert errors["rig_rx_errors"] > 0  # the rig counted the corrupted commands
+    meta = json.loads(sidecar_path(tmp_path / "run.csv").read_text())
+    assert meta["errors"]["bad_frames"] == errors["bad_frames"]
+
+
+@pytest.mark.parametrize("transport", ["slcan", "serial"])
+def test_emulator_killed_mid_run(tmp_path, emulator, pd, transport):
+    emu = emulator("--transport", transport)
+    with make_rig(transport, emu.device) as rig:
+        rig.activate()
+        for _ in range(200):
+            rig.read(0.05)
+            rig.write(*pd.trim)
+        rig.deactivate()
+
+        def reference(t: float) -> tuple[float, float]:
+            if t >= 0.5 and emu.proc.poll() is None:
+                emu.kill()
+            return 0.0, 0.0
+
+        with pytest.raises(RigFault, match=r"link lost|no telemetry") as info:
+            run_loop(rig, pd, reference, 3.0, tmp_path / "run.csv")
+    assert "0 V" in str(info.value)
+    log = read_log(tmp_path / "run.csv")  # intact: every row up to the fault parses
+    assert len(log) > 100 and 0.45 < log.t[-1] < 0.6  # s: up to the kill at 0.5 s
+    assert json.loads(sidecar_path(tmp_path / "run.csv").read_text())["status"].startswith("fault")
+
+
+@pytest.mark.parametrize("transport", ["slcan", "serial"])
+def test_host_silence_trips_the_rig_watchdog(emulator, transport):
+    emu = emulator("--transport", transport)
+    with make_rig(transport, emu.device) as rig:
+        rig.activate()
+        rig.write(5.0, 0.0)
+        for _ in range(150):  # 150 ms of reading without writing
+            sample = rig.read(0.05)
+        assert sample.faults & Fault.WATCHDOG and not sample.enabled
+        assert rig.heartbeat is not None and rig.heartbeat.state == 2
+    stats = json.loads(emu.stop().strip().splitlines()[-1].removeprefix("emulator: "))
+    assert stats["watchdog_trips"] == 1
+
+
+@pytest.mark.hardware
+@pytest.mark.skipif("HELITWIN_RIG" not in os.environ, reason="set HELITWIN_RIG to a rig URL")
+def test_physical_rig_enables_and_idles():
+    """HELITWIN_RIG=slcan:/dev/ttyACM0 or serial:/dev/ttyACM0: enable, 0 V, disable."""
+    kind, _, device = os.environ["HELITWIN_RIG"].partition(":")
+    with make_rig(kind, device) as rig:
+        rig.activate()
+        for _ in range(100):
+            s = rig.read(0.05)
+            rig.write(0.0, 0.0)
+        assert s.enabled and not s.faults

@@ -1,0 +1,98 @@
+"""The rig interface on the twin: lifecycle, safety on exit, zeroing, calibration."""
+
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from drivers.interface import LifecycleState, RigStateError, TelemetryTimeout, Unwrapper
+from drivers.messages import Fault, RigState
+from drivers.twin_rig import TwinRig
+from twin.calibration import EncoderCalibration
+from twin.sim import Twin
+
+
+def test_lifecycle():
+    rig = TwinRig()
+    with pytest.raises(RigStateError):
+        rig.read()
+    rig.connect()
+    assert rig.state == LifecycleState.INACTIVE
+    with pytest.raises(RigStateError):
+        rig.write(1.0, 0.0)
+    rig.activate()
+    assert rig.state == LifecycleState.ACTIVE and rig.read().enabled
+    assert rig.write(30.0, -20.0) == (24.0, -15.0)  # clipped to the rig's limits
+    with pytest.raises(ValueError):
+        rig.write(math.nan, 0.0)
+    rig.deactivate()
+    assert not rig.read().enabled
+    rig.close()
+    assert rig.state == LifecycleState.CLOSED
+    with pytest.raises(RigStateError):
+        rig.connect()
+
+
+def test_context_manager_leaves_rig_at_zero_volts_on_exception():
+    rig = TwinRig()
+    with pytest.raises(ZeroDivisionError):
+        with rig:
+            rig.activate()
+            for _ in range(10):
+                rig.read()
+                rig.write(15.0, 5.0)
+            raise ZeroDivisionError
+    assert rig.state == LifecycleState.CLOSED
+    assert rig.firmware.state == RigState.IDLE
+    assert rig.twin.applied == (0.0, 0.0)
+
+
+def test_rig_watchdog_through_the_interface():
+    with TwinRig() as rig:
+        rig.activate()
+        for _ in range(60):  # 60 ms of reading without writing
+            sample = rig.read()
+        assert sample.faults == Fault.WATCHDOG and not sample.enabled
+        rig.activate()  # clears the fault and enables again
+        assert rig.read().faults == 0
+
+
+def test_counts_to_radians_go_through_the_calibration():
+    twin = Twin()
+    twin.reset(pitch=0.1, yaw=0.3)
+    with TwinRig(twin) as rig:
+        s = rig.read()
+        cal = EncoderCalibration.from_params(twin.params)
+        assert rig.angles(s) == cal.angles(s.pitch_counts, s.yaw_counts)
+        assert rig.angles(s) == pytest.approx((0.1, 0.3), abs=2e-3)
+
+
+def test_zero_encoders_takes_the_current_counts_as_zero():
+    twin = Twin()
+    twin.reset(pitch=0.0)
+    with TwinRig(twin) as rig:
+        raw = rig.zero_encoders()
+        assert raw.pitch_counts > 0
+        s = rig.read()
+        assert abs(s.pitch_counts) <= 2 and rig.angles(s)[0] == pytest.approx(
+            twin.params.pitch_min, abs=3e-3
+        )
+
+
+def test_realtime_twin_times_out_rather_than_blocking():
+    with TwinRig(realtime=True) as rig:
+        rig.read(0.05)
+        with pytest.raises(TelemetryTimeout):
+            rig.read(0.0)
+
+
+@given(st.lists(st.integers(-30000, 30000), min_size=1, max_size=50))
+def test_unwrapper_recovers_a_16_bit_counter(steps):
+    unwrap = Unwrapper(16)
+    value = 12345
+    unwrap(value)
+    for step in steps:
+        value += step
+        raw = ((value + 32768) % 65536) - 32768  # int16 on the wire
+        assert unwrap(raw) == value

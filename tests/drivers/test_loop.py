@@ -1,0 +1,100 @@
+"""The experiment loop on the twin rig: a complete run, and every fault ending safely."""
+
+import json
+import math
+
+import pytest
+
+from drivers.interface import LifecycleState, RigFault
+from drivers.loop import run_loop
+from drivers.messages import RigState
+from drivers.twin_rig import TwinRig
+from twin.logs import BASE_COLUMNS, read_log, sidecar_path
+
+
+def hold(t: float) -> tuple[float, float]:
+    return 0.0, 0.0
+
+
+def test_complete_run_holds_pitch_and_logs_every_period(tmp_path, pd):
+    rig = TwinRig()
+    with rig:
+        result = run_loop(rig, pd, hold, 2.0, tmp_path / "run.csv", {"test": "hold"})
+        assert rig.state == LifecycleState.INACTIVE
+    log = read_log(tmp_path / "run.csv")
+    assert list(log.columns)[: len(BASE_COLUMNS)] == list(BASE_COLUMNS)
+    assert result.rows == len(log) == 2000
+    assert abs(log["pitch"][-500:]).max() < math.radians(1.0)  # settled at the reference
+    meta = json.loads(sidecar_path(tmp_path / "run.csv").read_text())
+    assert meta["status"] == "complete" and meta["test"] == "hold"
+    assert {"period", "jitter", "overruns", "late_samples", "missing_samples"} <= set(
+        meta["timing"]
+    )
+    assert meta["errors"]["samples"] >= 2000
+
+
+class Runaway:
+    """Full pitch voltage: drives the body into the upper soft limit."""
+
+    def reset(self, pitch: float, yaw: float) -> None:
+        pass
+
+    def update(self, pitch, yaw, pitch_ref, yaw_ref):
+        return 24.0, 0.0
+
+
+def test_soft_limit_stops_the_motors_and_keeps_the_log(tmp_path):
+    rig = TwinRig()
+    with rig:
+        with pytest.raises(RigFault, match="soft limits") as info:
+            run_loop(rig, Runaway(), hold, 5.0, tmp_path / "run.csv")
+        assert rig.state == LifecycleState.INACTIVE
+        assert rig.firmware.state == RigState.IDLE and rig.firmware.tick(rig.twin.time) == (0, 0)
+    assert "\n" not in str(info.value) and "0 V" in str(info.value)
+    log = read_log(tmp_path / "run.csv")
+    assert 0 < len(log) < 5000
+    meta = json.loads(sidecar_path(tmp_path / "run.csv").read_text())
+    assert meta["status"].startswith("fault: pitch")
+
+
+class Broken:
+    def reset(self, pitch, yaw):
+        self.n = 0
+
+    def update(self, pitch, yaw, pitch_ref, yaw_ref):
+        self.n += 1
+        if self.n > 100:
+            raise ArithmeticError("gain matrix singular")
+        return 0.0, 0.0
+
+
+def test_controller_exception_is_a_fault(tmp_path):
+    with TwinRig() as rig:
+        with pytest.raises(RigFault, match="ArithmeticError: gain matrix singular"):
+            run_loop(rig, Broken(), hold, 1.0, tmp_path / "run.csv")
+        assert rig.state == LifecycleState.INACTIVE
+    assert len(read_log(tmp_path / "run.csv")) == 100
+
+
+class JumpyTwinRig(TwinRig):
+    """Adds 500 counts to pitch after 50 samples: an encoder glitch."""
+
+    def _on_telemetry(self, m):
+        from dataclasses import replace
+
+        if m.tick > 50:
+            m = replace(m, pitch_counts=m.pitch_counts + 500)
+        super()._on_telemetry(m)
+
+
+def test_encoder_jump_is_a_fault(tmp_path, pd):
+    with JumpyTwinRig() as rig:
+        with pytest.raises(RigFault, match="encoder jump"):
+            run_loop(rig, pd, hold, 1.0, tmp_path / "run.csv")
+
+
+def test_timer_pacing_on_the_realtime_twin(tmp_path, pd):
+    with TwinRig(realtime=True) as rig:
+        result = run_loop(rig, pd, hold, 0.3, tmp_path / "run.csv", pacing="timer")
+    assert result.rows == 300
+    assert result.timing["nominal_period_ms"] == 1.0
