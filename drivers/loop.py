@@ -169,7 +169,8 @@ def run_loop(
     n_max = int(duration / period * 1.5) + 1000
     periods = np.zeros(n_max)  # host time between period starts, s
     compute = np.zeros(n_max)  # host time from sample receipt to command sent, s
-    counters = {"overruns": 0, "late_samples": 0, "missing_samples": 0}
+    counters = {"overruns": 0, "late_samples": 0, "missing_samples": 0, "ticks_caught_up": 0}
+    max_catch_up = max(1, round(stale_after_s / period))  # beyond that the sample is stale
     meta = {
         **rig.metadata(),
         "pacing": pacing,
@@ -178,7 +179,9 @@ def run_loop(
         "stale_after_s": stale_after_s,
         **(metadata or {}),
     }
-    writer = LogWriter(log_path, EXTRA_COLUMNS, meta)
+    # The sink process formats the log on the other core: a block written in the loop would
+    # stall a 1 kHz loop for milliseconds (twin/logsink.py).
+    writer = LogWriter(log_path, EXTRA_COLUMNS, meta, background=True)
     old_handler: Any = None
     in_main = threading.current_thread() is threading.main_thread()
     if in_main:
@@ -234,9 +237,17 @@ def run_loop(
                     counters["late_samples"] += 1
             last_start = start
             _check(sample, prev, rig, lo, hi, max_step)
-            prev = sample
             pitch, yaw = rig.angles(sample)
             pitch_ref, yaw_ref = reference(t)
+            if n and pacing == "telemetry":
+                # Rig ticks whose samples never reached us still passed for the controller:
+                # step it once per tick (on the newest angles) so that its integrator and
+                # filters, discretised at the rig's period, keep time with the rig.
+                missed = round((sample.timestamp - prev.timestamp) / period) - 1
+                for _ in range(min(max(missed, 0), max_catch_up)):
+                    controller.update(pitch, yaw, pitch_ref, yaw_ref)
+                counters["ticks_caught_up"] += min(max(missed, 0), max_catch_up)
+            prev = sample
             v_pitch, v_yaw = controller.update(pitch, yaw, pitch_ref, yaw_ref)
             vp, vy = rig.write(v_pitch, v_yaw)
             done = time.monotonic()

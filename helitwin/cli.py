@@ -242,6 +242,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_emulate(sub)
 
+    from helitwin.cmd_simreal import register as register_simreal
+
+    register_simreal(sub, rig_flag)
+
+    from helitwin.cmd_montecarlo import register as register_montecarlo
+
+    register_montecarlo(sub, rig_flag)
+
     p = add("bench", cmd_bench, "benchmarks: loop costs as ratios against raw mj_step")
     p.add_argument("--duration", type=positive_float, default=10.0, help="simulated s per run")
     p.add_argument("--repeats", type=int, default=3, help="runs per figure (median)")

@@ -134,34 +134,58 @@ def _controller_options(args: argparse.Namespace) -> dict[str, Any]:
     return options
 
 
+def _rig_and_driver(args: argparse.Namespace) -> tuple[Any, dict[str, Any] | None]:
+    """The rig (parameters) and, for a physical rig, its ``[driver]`` table."""
+    from twin.rig import load_rig
+
+    spec = args.rig
+    if spec:
+        from drivers.factory import is_driver_spec, parse_spec
+
+        if is_driver_spec(spec):
+            rig = load_rig(args.rig_config) if args.rig_config else load_rig()
+            return rig, parse_spec(spec)
+    rig = load_rig(spec) if spec else load_rig()
+    return rig, (rig.driver or None)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from helitwin.cli import Progress, load_rig_arg
+    from helitwin.cli import Progress
     from twin.experiments import run_experiment
 
-    rig = load_rig_arg(args)
+    rig, driver = _rig_and_driver(args)
     scenario = _scenario(args)
     gains = _gains_from_args(args, rig)
     out = Path(args.out or f"out/{scenario.name}")
     progress = Progress(f"run {scenario.name}", enabled=not args.quiet)
-    result = run_experiment(
-        scenario,
-        out,
-        rig,
-        gains,
-        _controller_options(args),
-        encoder_noise=args.noise,
-        seed=args.seed,
-        progress=progress,
-    )
+    if driver is not None:
+        from drivers.experiment import run_on_rig
+        from drivers.factory import open_rig
+
+        interface = open_rig(driver, rig)
+        with interface:
+            result = run_on_rig(
+                scenario, interface, rig, out, gains, _controller_options(args),
+                pacing=args.pacing, progress=progress,
+            )  # fmt: skip
+    else:
+        result = run_experiment(
+            scenario,
+            out,
+            rig,
+            gains,
+            _controller_options(args),
+            encoder_noise=args.noise,
+            seed=args.seed,
+            progress=progress,
+        )
     progress.done()
     if args.json:
         print(json.dumps(result.metrics, indent=2))
     else:
         _print_metrics(result.metrics)
-        print(
-            f"wrote {result.log} (+ .json), {out / 'metrics.json'}, "
-            + ", ".join(str(f) for f in result.figures)
-        )
+        figures = ", ".join(str(f) for f in result.figures)
+        print(f"wrote {result.log} (+ .json), {out / 'metrics.json'}, {figures}")
     return 0
 
 
@@ -405,7 +429,22 @@ def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
     p.add_argument("--noise", type=non_negative_float, default=0.0, help="encoder noise, rad")
     p.add_argument("--seed", type=int, default=0)
     _gain_flags(p, default_spec=False)
-    rig_flag(p)
+    p.add_argument(
+        "--rig",
+        metavar="RIG",
+        help="where to run: a rig config (TOML; a [driver] table makes it a physical rig), "
+        "can:INTERFACE:CHANNEL[@BITRATE] (python-can, e.g. can:slcan:/dev/ttyACM0), "
+        "serial:PORT[@BAUD] (pyserial), or twin / twin:realtime; default: the twin",
+    )
+    p.add_argument(
+        "--rig-config", metavar="CONFIG", help="rig parameters (TOML) when --rig names a driver"
+    )
+    p.add_argument(
+        "--pacing",
+        choices=["telemetry", "timer"],
+        default="telemetry",
+        help="on a rig: a period per telemetry sample (default) or per host timer tick",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
 

@@ -75,6 +75,7 @@ def cmd_emulate(args: argparse.Namespace) -> int:
         faults=faults,
         node_id=args.node_id,
         telemetry_decimation=args.decimation,
+        command_timeout_s=args.watchdog / 1e3,
     )
     stop = threading.Event()
 
@@ -119,6 +120,13 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--duration", type=_seconds, default=None, metavar="S", help="stop after S s")
     p.add_argument("--node-id", type=int, default=1, help="CAN node id of the rig (slcan)")
+    p.add_argument(
+        "--watchdog",
+        type=_ms,
+        default=50.0,
+        metavar="MS",
+        help="command watchdog: no valid command for MS ms cuts the motors (default 50)",
+    )
     p.add_argument(
         "--decimation",
         type=int,

@@ -37,13 +37,16 @@ __all__ = [
     "CONTROL_COLUMNS",
     "RunResult",
     "Scenario",
+    "controller_metadata_config",
     "design_gains",
     "disturbance_scenario",
     "make_controller",
     "paper_scenario",
     "run_experiment",
+    "run_metrics",
     "simulate",
     "step_scenario",
+    "write_figures",
 ]
 
 CONTROL_COLUMNS = (
@@ -180,7 +183,8 @@ def simulate(
         )  # fmt: skip
 
 
-def _metrics(path: Path, params: RigParams, scenario: Scenario) -> dict[str, Any]:
+def run_metrics(path: Path, params: RigParams, scenario: Scenario) -> dict[str, Any]:
+    """Per-axis step metrics of a run's log (see :mod:`twin.metrics`), JSON-ready."""
     log = read_log(path)
     t = log.t
     out: dict[str, Any] = {"scenario": scenario.name, "duration_s": float(t[-1] - t[0])}
@@ -252,7 +256,7 @@ def run_experiment(
             "law": "Jacob & Khaneja general controller (PID for n = 2), shared/paper.tex",
             "gains": gains.as_list(),
             "options": {**options},
-            "config": _config_dict(controller.config),
+            "config": controller_metadata_config(controller.config),
         },
         "sample_rate": rig.params.control_rate,
         "encoder_noise_rad": encoder_noise,
@@ -263,21 +267,23 @@ def run_experiment(
         simulate(twin, controller, scenario, log, progress)
         warnings = twin.warnings()
         log.update(mujoco_warnings=warnings)
-    metrics = _metrics(log_path, rig.params, scenario)
+    metrics = run_metrics(log_path, rig.params, scenario)
     metrics["mujoco_warnings"] = warnings
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     result = RunResult(log=log_path, metrics=metrics)
     if figures:
-        result.figures = _figures(log_path, out, rig.params)
+        result.figures = write_figures(log_path, out, rig.params)
     return result
 
 
-def _config_dict(config: HeliControllerConfig) -> dict[str, Any]:
+def controller_metadata_config(config: HeliControllerConfig) -> dict[str, Any]:
+    """A controller's settings, JSON-ready, for a sidecar."""
     d = {k: v for k, v in asdict(config).items() if k != "gains"}
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
 
 
-def _figures(log_path: Path, out: Path, params: RigParams) -> list[Path]:
+def write_figures(log_path: Path, out: Path, params: RigParams) -> list[Path]:
+    """The paper-style figures of a run: pitch, yaw (reference vs actual) and voltages."""
     from twin.plots import plot_axis, plot_voltages
 
     log = read_log(log_path)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,7 @@ __all__ = [
     "Rig",
     "RigParams",
     "load_rig",
+    "rig_spec",
     "rig_to_toml",
 ]
 
@@ -128,6 +129,19 @@ PARAMETERS: dict[str, Param] = {
     "input_delay": Param("actuators", float, "s", "pure input delay, 0 = off", _non_negative),
 }
 SECTIONS = tuple(dict.fromkeys(p.section for p in PARAMETERS.values()))
+
+# [driver]: how to reach a physical rig (see drivers/). Not a model parameter: the rig config
+# file is its only home, and a config without it describes the twin alone.
+DRIVER_KEYS: dict[str, type] = {
+    "kind": str,  # "can", "serial" or "twin"
+    "interface": str,  # python-can interface (can): "slcan", "socketcan", "pcan", ...
+    "channel": str,  # python-can channel (can): "/dev/ttyACM0", "can0", ...
+    "bitrate": int,  # CAN bit rate, bit/s
+    "port": str,  # serial port or pyserial URL (serial)
+    "baudrate": int,  # serial baud rate, bit/s
+    "node_id": int,  # CAN node id of the rig
+}
+DRIVER_KINDS = ("can", "serial", "twin")
 
 
 @dataclass(frozen=True)
@@ -275,10 +289,14 @@ class Rig:
     params: RigParams
     source: str
     overrides: dict[str, Any]
+    driver: dict[str, Any] = field(default_factory=dict)
 
     def metadata(self) -> dict[str, Any]:
         """The rig in full, for a log's sidecar."""
-        return {"source": self.source, "overrides": self.overrides, "params": self.params.as_dict()}
+        out = {"source": self.source, "overrides": self.overrides, "params": self.params.as_dict()}
+        if self.driver:
+            out["driver"] = self.driver
+        return out
 
 
 def _parse_file(path: Path) -> dict[str, Any]:
@@ -294,14 +312,37 @@ def _parse_file(path: Path) -> dict[str, Any]:
         raise UserError(f"{path}: not valid TOML ({exc})") from None
 
 
+def _driver(table: Any, where: str) -> dict[str, Any]:
+    """Check a [driver] table."""
+    if not isinstance(table, dict):
+        raise UserError(f"{where}: [driver] must be a table of keys")
+    for key, value in table.items():
+        kind = DRIVER_KEYS.get(key)
+        if kind is None:
+            raise UserError(
+                f"{where}: unknown key driver.{key}; [driver] takes " + ", ".join(DRIVER_KEYS)
+            )
+        if isinstance(value, bool) or not isinstance(value, kind):
+            what = "an integer" if kind is int else "a string"
+            raise UserError(f"{where}: driver.{key} must be {what}, got {value!r}")
+    if table.get("kind") not in DRIVER_KINDS:
+        raise UserError(
+            f"{where}: missing or bad value driver.kind; expected one of "
+            + ", ".join(repr(k) for k in DRIVER_KINDS)
+        )
+    return dict(table)
+
+
 def _flatten(doc: Mapping[str, Any], where: str) -> dict[str, Any]:
     """Check sections, keys and types of a parsed config; return {name: value}."""
     out: dict[str, Any] = {}
     for section, table in doc.items():
+        if section == "driver":
+            continue
         if section not in SECTIONS:
             raise UserError(
                 f"{where}: unknown section [{section}]; expected one of "
-                + ", ".join(f"[{s}]" for s in SECTIONS)
+                + ", ".join(f"[{s}]" for s in (*SECTIONS, "driver"))
             )
         if not isinstance(table, dict):
             raise UserError(f"{where}: [{section}] must be a table of keys")
@@ -419,6 +460,17 @@ def _lock(spec: mujoco.MjSpec, axis: str) -> None:
         key.qpos = [q for i, q in enumerate(key.qpos) if i != (1 if axis == "pitch" else 0)]
 
 
+def rig_spec(params: Mapping[str, Any]) -> mujoco.MjSpec:
+    """The MJCF as an ``MjSpec`` with every parameter of ``params`` written into it.
+
+    ``params`` names every parameter of :data:`PARAMETERS` (as ``RigParams.as_dict()`` does);
+    the values are not checked here (:func:`load_rig` does).
+    """
+    spec = mujoco.MjSpec.from_file(str(MODEL_XML))
+    _apply(spec, params)
+    return spec
+
+
 def _base_values() -> dict[str, Any]:
     return RigParams.from_model(mujoco.MjModel.from_xml_path(str(MODEL_XML))).as_dict()
 
@@ -445,15 +497,18 @@ def load_rig(config: str | Path | Mapping[str, Any] | None = None, **overrides: 
         One line naming the file and field, for an unknown key, a missing value, a wrong type,
         an out-of-range value or an inconsistent set of inertias.
     """
+    driver: dict[str, Any] = {}
     if config is None:
         where, values, source = "rig", {}, "quanser_2dof (MJCF reference)"
-    elif isinstance(config, Mapping):
-        where, source = "rig config", "mapping"
-        values = _flatten(config, where)
     else:
-        path = Path(config)
-        where, source = str(path), str(path)
-        values = _flatten(_parse_file(path), where)
+        if isinstance(config, Mapping):
+            where, source, doc = "rig config", "mapping", config
+        else:
+            path = Path(config)
+            where, source, doc = str(path), str(path), _parse_file(path)
+        values = _flatten(doc, where)
+        if "driver" in doc:
+            driver = _driver(doc["driver"], where)
     for key, value in overrides.items():
         if key not in PARAMETERS:
             raise UserError(f"unknown rig parameter {key!r}; known: " + ", ".join(PARAMETERS))
@@ -464,16 +519,21 @@ def load_rig(config: str | Path | Mapping[str, Any] | None = None, **overrides: 
     if config is None and "name" not in values:
         params["name"] = "quanser_2dof"
     _check_consistency(params, where)
-    spec = mujoco.MjSpec.from_file(str(MODEL_XML))
-    _apply(spec, params)
+    spec = rig_spec(params)
     try:
         model = spec.compile()
     except ValueError as exc:  # MuJoCo's compiler names the element
         raise UserError(f"{where}: MuJoCo rejected the rig ({exc})") from None
-    return Rig(model=model, params=RigParams.from_model(model), source=source, overrides=values)
+    return Rig(
+        model=model,
+        params=RigParams.from_model(model),
+        source=source,
+        overrides=values,
+        driver=driver,
+    )
 
 
-def rig_to_toml(params: RigParams) -> str:
+def rig_to_toml(params: RigParams, driver: Mapping[str, Any] | None = None) -> str:
     """A rig config in TOML that names every parameter with its value and unit."""
     lines = [f"# helitwin rig config: {params.name}", "# SI units, angles in radians."]
     values = params.as_dict()
@@ -492,4 +552,8 @@ def rig_to_toml(params: RigParams) -> str:
                 text = str(value)
             unit = f" [{param.unit}]" if param.unit else ""
             lines.append(f"{key} = {text}  # {param.doc}{unit}")
+    if driver:
+        lines.append("\n[driver]")
+        for key, value in driver.items():
+            lines.append(f'{key} = "{value}"' if isinstance(value, str) else f"{key} = {value}")
     return "\n".join(lines) + "\n"

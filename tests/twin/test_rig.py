@@ -146,3 +146,36 @@ def test_input_delay_shifts_the_response():
 
 def test_compiled_model_uses_config_integrator():
     assert load_rig(integrator="rk4").model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+
+
+def test_driver_section(tmp_path):
+    path = tmp_path / "lab.toml"
+    path.write_text(
+        '[rig]\nname = "bench 3"\n[driver]\nkind = "can"\ninterface = "slcan"\n'
+        'channel = "/dev/ttyACM0"\nbitrate = 1000000\n'
+    )
+    rig = load_rig(path)
+    assert rig.driver == {
+        "kind": "can",
+        "interface": "slcan",
+        "channel": "/dev/ttyACM0",
+        "bitrate": 1000000,
+    }
+    again = tmp_path / "again.toml"
+    again.write_text(rig_to_toml(rig.params, rig.driver))
+    assert load_rig(again).driver == rig.driver
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('[driver]\nkind = "usb"\n', "driver.kind"),
+        ('[driver]\nkind = "can"\nspeed = 5\n', "unknown key driver.speed"),
+        ('[driver]\nkind = "can"\nbitrate = "fast"\n', "driver.bitrate must be an integer"),
+    ],
+)
+def test_bad_driver_section(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text('[rig]\nname = "x"\n' + text)
+    with pytest.raises(UserError, match=message):
+        load_rig(path)

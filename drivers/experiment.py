@@ -1,0 +1,103 @@
+"""The twin's experiments on a rig interface: same scenario, controller, log and metrics.
+
+:func:`run_on_rig` is :func:`twin.experiments.run_experiment` for any
+:class:`drivers.interface.RigInterface`: the loop of :func:`drivers.loop.run_loop` (paced by
+the rig, safe on every fault) with the controller built from the rig's parameters, then the
+same ``metrics.json`` and figures. A physical rig starts where it is (its rest pose), and
+disturbance torques cannot be injected, so those scenario fields are refused.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from controllers import PAPER_TABLE_GAINS, HeliGains
+from drivers.interface import RigInterface
+from drivers.loop import STALE_AFTER_S, Pacing, run_loop
+from twin.errors import UserError
+from twin.experiments import (
+    RunResult,
+    Scenario,
+    controller_metadata_config,
+    make_controller,
+    run_metrics,
+    write_figures,
+)
+from twin.rig import Rig
+
+__all__ = ["run_on_rig"]
+
+
+def run_on_rig(
+    scenario: Scenario,
+    interface: RigInterface,
+    rig: Rig,
+    out_dir: str | Path,
+    gains: HeliGains | None = None,
+    controller_options: dict[str, Any] | None = None,
+    *,
+    pacing: Pacing = "telemetry",
+    stale_after_s: float = STALE_AFTER_S,
+    figures: bool = True,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Run ``scenario`` on a rig; write ``log.csv`` (+ sidecar), ``metrics.json``, figures.
+
+    Raises
+    ------
+    drivers.interface.RigFault
+        One line saying what stopped the run (after 0 V, deactivation and a flushed log).
+    UserError
+        For a scenario a physical rig cannot run.
+    """
+    if scenario.disturbance is not None:
+        raise UserError(
+            f"scenario {scenario.name!r} injects disturbance torques, which only the twin can do"
+        )
+    if scenario.pitch0 is not None or scenario.yaw0 != 0.0:
+        raise UserError("a rig starts where it is (its rest pose): drop the initial pose flags")
+    gains = gains if gains is not None else PAPER_TABLE_GAINS
+    options = dict(controller_options or {})
+    controller = make_controller(rig.params, gains, **options)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    log_path = out / "log.csv"
+    meta = {
+        "source": interface.metadata(),
+        "experiment": scenario.describe(),
+        "rig": rig.metadata(),
+        "controller": {
+            "law": "Jacob & Khaneja general controller (PID for n = 2), shared/paper.tex",
+            "gains": gains.as_list(),
+            "options": options,
+            "config": controller_metadata_config(controller.config),
+        },
+        "sample_rate": rig.params.control_rate,
+        "pacing": pacing,
+    }
+    refs = (scenario.pitch_ref, scenario.yaw_ref)
+
+    def reference(t: float) -> tuple[float, float]:
+        if progress is not None:
+            progress(min(1.0, t / scenario.duration))
+        return refs
+
+    run_loop(
+        interface,
+        controller,
+        reference,
+        scenario.duration,
+        log_path,
+        meta,
+        pacing=pacing,
+        stale_after_s=stale_after_s,
+    )
+    metrics = run_metrics(log_path, rig.params, scenario)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    result = RunResult(log=log_path, metrics=metrics)
+    if figures:
+        result.figures = write_figures(log_path, out, rig.params)
+    return result

@@ -1,0 +1,275 @@
+"""Subcommand ``montecarlo``: robustness of the paper's controller over drawn rigs.
+
+``helitwin montecarlo --n 200`` runs the paper's experiment on 200 rigs drawn around the
+nominal one (:mod:`twin.montecarlo`), on ``mujoco.batch`` locally or on a Dask cluster
+(``--cluster tcp://host:8786``), and writes a summary, histograms and the worst cases with the
+commands that run them again. ``--sweep`` repeats the study per design specification.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from twin.errors import UserError
+
+__all__ = ["cmd_montecarlo", "register"]
+
+_EPILOG = """\
+spec syntaxes:
+  --perturb     NAME=X% (uniform +-X % of nominal) or NAME=X (uniform +-X, SI units), comma
+                separated, or none; names: the float parameters of [body] and [propellers]
+                (helitwin rig), e.g. B_p=30%,K_pp=15%,h_cm=0.005
+  --initial     pitch=LO:HI,yaw=LO:HI in degrees, uniform; pitch=rest (default) or one value
+  --disturbance pitch=A,yaw=B,hold=S[,start=T]: torques uniform in +-A, +-B N m, a new draw
+                every S s from T s on; none (default)
+  --sweep       overshoot=0.5,1,2 settling=3.5,5 [pole_factor=10]: percent, s; every
+                combination designs gains for both axes from the nominal rig
+
+success: finite, no MuJoCo warning, no pitch stop hit after lift-off, and max |error| below
+--tolerance on both axes over the last 5 s. The same --seed gives the same results whatever
+--threads, --chunk or --cluster.
+"""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
+def _gains(args: argparse.Namespace) -> Any:
+    from controllers import PAPER_TABLE_GAINS, HeliGains
+
+    if not args.gains:
+        return PAPER_TABLE_GAINS
+    try:
+        k = [float(x) for x in args.gains.split(",")]
+    except ValueError:
+        raise UserError(f"--gains: expected six numbers k1,...,k6, got {args.gains!r}") from None
+    if len(k) != 6:
+        raise UserError(f"--gains: expected six numbers k1,...,k6, got {len(k)}")
+    try:
+        return HeliGains(k[0], k[1], k[2], k[3], k[4], k[5])
+    except ValueError as exc:
+        raise UserError(f"--gains: {exc}") from None
+
+
+def _settings(args: argparse.Namespace) -> Any:
+    from twin.montecarlo import (
+        StudySettings,
+        parse_disturbance,
+        parse_initial,
+        parse_perturb,
+    )
+
+    if args.n is None:
+        raise UserError("--n: the number of simulations is required (or --replay CASE.json)")
+    return StudySettings(
+        n=args.n,
+        seed=args.seed,
+        perturb=parse_perturb(args.perturb),
+        initial=parse_initial(args.initial),
+        disturbance=parse_disturbance(args.disturbance),
+        pitch_ref=math.radians(args.pitch_ref),
+        yaw_ref=math.radians(args.yaw_ref),
+        duration=args.duration,
+        controller=args.controller,
+        tolerance=math.radians(args.tolerance),
+        chunk=args.chunk,
+        threads=args.threads,
+    )
+
+
+def _fmt(value: Any, digits: int = 2) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def _print_summary(summary: dict[str, Any]) -> None:
+    s = summary["study"]
+    print(
+        f"montecarlo: {summary['n']} rigs around {summary['rig']} (perturb {s['perturb']}), "
+        f"controller {s['controller']}, seed {s['seed']}, {s['duration_s']:g} s each"
+    )
+    print(
+        f"success {summary['successes']}/{summary['n']} ({100 * summary['success_rate']:.1f} %): "
+        f"{summary['success_rule']}"
+    )
+    f = summary["failures"]
+    print(
+        f"  failures: final error {f['final_error']}, stop hit {f['hit_stop']}, not finite "
+        f"{f['not_finite']}, MuJoCo warnings {f['mujoco_warning']}"
+    )
+    print(f"  {'metric':<24} {'median':>9} {'p95':>9} {'max':>9} {'not settled':>12}")
+    for axis in ("pitch", "yaw"):
+        d = summary["distributions"][axis]
+        for key, label in (
+            ("overshoot_percent", "overshoot (%)"),
+            ("settling_time_s", "settling (s)"),
+            ("peak_voltage_V", "peak voltage (V)"),
+            ("max_abs_error_last_deg", "final error (deg)"),
+        ):
+            m = d[key]
+            n_inf = str(m["n_inf"]) if key == "settling_time_s" else ""
+            print(
+                f"  {axis + ' ' + label:<24} {_fmt(m.get('median')):>9} {_fmt(m.get('p95')):>9} "
+                f"{_fmt(m.get('max')):>9} {n_inf:>12}"
+            )
+    if summary["worst"]:
+        print("worst cases:")
+    for w in summary["worst"]:
+        m = w["metrics"]
+        print(
+            f"  {w['rank']}. case {w['index']}: {'success' if m['success'] else 'FAILED'}, "
+            f"final error {_fmt(m['final_error_deg'], 3)} deg, pitch settling "
+            f"{_fmt(m['pitch']['settling_time'])} s, yaw settling "
+            f"{_fmt(m['yaw']['settling_time'])} s"
+        )
+        if w["helitwin_run_exact"]:
+            print(f"     replay: {w['helitwin_run']}")
+        else:
+            print(f"     replay: {w['replay']}")
+            print(f"     similar: {w['helitwin_run']}  ({w['helitwin_run_differs']})")
+    print("wrote " + ", ".join(summary["files"]))
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    """Run a Monte Carlo study, a sweep of studies, or replay one case."""
+    from helitwin.cli import Progress, load_rig_arg
+
+    if args.replay:
+        return _replay(args)
+    from twin import montecarlo as mc
+
+    settings = _settings(args)
+    rig = load_rig_arg(args)
+    out = Path(args.out)
+    progress = Progress("montecarlo", enabled=not args.quiet)
+    if args.sweep:
+        points = mc.parse_sweep(args.sweep)
+        results = mc.run_sweep(rig, settings, points, cluster=args.cluster, progress=progress)
+        progress.done()
+        report = mc.write_sweep_report(results, out, worst=args.worst)
+        if args.json:
+            print(json.dumps(report, indent=2, allow_nan=False))
+            return 0
+        print(
+            f"montecarlo sweep: {settings.n} rigs per specification (perturb "
+            f"{report['study']['perturb']}), controller {settings.controller}, seed {settings.seed}"
+        )
+        print(f"  {'overshoot %':>11} {'settling s':>10} {'pole f':>6} {'success':>9}  folder")
+        for p in report["points"]:
+            sp = p["spec"]
+            print(
+                f"  {sp['overshoot_percent']:>11g} {sp['settling']:>10g} {sp['pole_factor']:>6g} "
+                f"{100 * p['success_rate']:>8.1f}%  {p['folder']}"
+            )
+        print(f"wrote {out / 'sweep.json'}" + (f", {report['plot']}" if "plot" in report else ""))
+        return 0
+    result = mc.run_study(rig, settings, _gains(args), cluster=args.cluster, progress=progress)
+    progress.done()
+    summary = mc.write_report(result, out, worst=args.worst)
+    if args.json:
+        print(json.dumps(summary, indent=2, allow_nan=False))
+    else:
+        _print_summary(summary)
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from twin.montecarlo import replay_case
+
+    case = Path(args.replay)
+    out = Path(args.out) if args.out_given else case.with_suffix("")
+    report = replay_case(case, out)
+    if args.json:
+        print(json.dumps(report, indent=2, allow_nan=False))
+        return 0
+    print(f"replayed montecarlo case {report['case']} with the scalar twin and controller")
+    for axis in ("pitch", "yaw"):
+        m = report["metrics"][axis]
+        err = m["max_abs_error_last"]
+        err_deg = None if err is None else math.degrees(err)
+        print(
+            f"  {axis:<5} overshoot {_fmt(m['overshoot_percent'])} %, settling "
+            f"{_fmt(m['settling_time'])} s, final error {_fmt(err_deg, 3)} deg, peak "
+            f"{_fmt(m['peak_voltage'])} V"
+        )
+    print(f"  largest difference from the study's metrics: {report['max_metric_difference']:.3g}")
+    print("wrote " + ", ".join(report["files"]))
+    return 0
+
+
+class _OutAction(argparse.Action):
+    """``--out``: remember that it was given (the replay has its own default)."""
+
+    def __call__(self, parser: Any, namespace: Any, values: Any, option: Any = None) -> None:
+        setattr(namespace, self.dest, values)
+        namespace.out_given = True
+
+
+def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
+    """Add ``montecarlo`` to the helitwin parser."""
+    from helitwin.cli import positive_float
+    from twin.montecarlo import DEFAULT_PERTURB
+
+    p = sub.add_parser(
+        "montecarlo",
+        help="robustness: the paper's experiment on many drawn rigs (mujoco.batch, Dask)",
+        description="Run N closed-loop experiments (the paper's by default) on rigs drawn "
+        "around the nominal one, from random poses and with random disturbances; report "
+        "the success rate, metric distributions and the worst cases.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.set_defaults(handler=cmd_montecarlo, out_given=False)
+    p.add_argument("--n", type=_positive_int, default=None, help="number of simulations")
+    p.add_argument(
+        "--perturb",
+        default=DEFAULT_PERTURB,
+        metavar="SPEC",
+        help=f"parameter distributions (default {DEFAULT_PERTURB.replace('%', '%%')})",
+    )
+    p.add_argument("--initial", default="rest", metavar="SPEC", help="initial poses, deg")
+    p.add_argument("--disturbance", default="none", metavar="SPEC", help="random torques")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws")
+    p.add_argument("--out", default="out/montecarlo", action=_OutAction, help="output folder")
+    p.add_argument("--duration", type=positive_float, default=30.0, help="seconds per run")
+    p.add_argument("--pitch-ref", type=float, default=0.0, metavar="DEG")
+    p.add_argument("--yaw-ref", type=float, default=10.0, metavar="DEG")
+    p.add_argument(
+        "--controller",
+        choices=["nominal", "matched"],
+        default="nominal",
+        help="configure the controller from the nominal rig (default) or each drawn rig",
+    )
+    p.add_argument("--gains", metavar="K1,...,K6", help="gains (default: the paper's table)")
+    p.add_argument(
+        "--tolerance",
+        type=positive_float,
+        default=0.5,
+        metavar="DEG",
+        help="success: final error below this over the last 5 s (default 0.5 deg)",
+    )
+    p.add_argument("--worst", type=int, default=3, help="worst cases to write (default 3)")
+    p.add_argument("--threads", type=_positive_int, default=1, help="threads per batch (default 1)")
+    p.add_argument(
+        "--chunk", type=_positive_int, default=128, help="simulations per batch / Dask task"
+    )
+    p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="Dask scheduler, e.g. tcp://host:8786 (needs dask[distributed]); default local",
+    )
+    p.add_argument("--sweep", nargs="+", metavar="KEY=V1,V2", help="design specs to sweep")
+    p.add_argument("--replay", metavar="CASE.json", help="run a written worst case again")
+    rig_flag(p)
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")

@@ -1,0 +1,208 @@
+"""Subcommands sim vs real: ``compare``, ``import``, ``export`` and ``fit``.
+
+``compare`` exits 1 when the gap exceeds the thresholds (so a lab can run it in CI), 2 for
+user errors (the CLI's rule), 0 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register"]
+
+DEFAULT_DBC = Path(__file__).resolve().parent.parent / "drivers" / "helitwin.dbc"
+
+
+def _print_json(obj: Any) -> None:
+    print(json.dumps(obj, indent=2, allow_nan=False))
+
+
+# -- compare -------------------------------------------------------------------------------
+def cmd_compare(args: argparse.Namespace) -> int:
+    from helitwin.cli import Progress, load_rig_arg
+    from twin.compare import compare_logs, counterparts, load_thresholds
+    from twin.logs import read_log
+    from twin.report import write_report
+
+    thresholds = load_thresholds(args.thresholds)
+    real = read_log(args.real)
+    out = Path(args.out or Path(args.real).with_name(Path(args.real).stem + "_compare"))
+    comps = []
+    if args.sim:
+        comps.append(
+            compare_logs(real, args.sim, remove_lag=args.remove_lag, thresholds=thresholds,
+                         label="real vs sim")
+        )  # fmt: skip
+    else:
+        progress = Progress("counterparts", enabled=not args.quiet)
+        parts = counterparts(real, load_rig_arg(args), out / "twin", progress=progress)
+        progress.done()
+        if "closed_loop" in parts:
+            comps.append(
+                compare_logs(real, parts["closed_loop"], remove_lag=args.remove_lag,
+                             sim_time_offset=float(real.t[0]), thresholds=thresholds,
+                             label="closed loop")
+            )  # fmt: skip
+        comps.append(
+            compare_logs(real, parts["open_loop"], remove_lag=args.remove_lag,
+                         thresholds=thresholds, label="open loop")
+        )  # fmt: skip
+    paths = write_report(comps, out)
+    passed = all(c.passed for c in comps)
+    if args.json:
+        _print_json({"passed": passed, "report": str(paths["html"]),
+                     "comparisons": [c.as_dict() for c in comps]})  # fmt: skip
+    else:
+        for c in comps:
+            print(f"{c.label}: {'pass' if c.passed else 'FAIL'}; lag {1000 * c.lag.lag:+.1f} ms"
+                  + (" (removed)" if c.lag_removed else ""))  # fmt: skip
+            print(f"  {'channel':<8} {'RMSE':>10} {'max error':>10} {'fit %':>8}")
+            for ch, g in c.channels.items():
+                deg = ch in ("pitch", "yaw")
+                s = math.degrees(1.0) if deg else 1.0
+                unit = "deg" if deg else "V"
+                fit = "n/a" if not math.isfinite(g.fit_percent) else f"{g.fit_percent:.1f}"
+                print(f"  {ch:<8} {g.rmse * s:>6.3f} {unit:<3} {g.max_error * s:>6.3f} {unit:<3}"
+                      f" {fit:>8}")  # fmt: skip
+            for chk in c.checks:
+                if not chk.passed:
+                    print(
+                        f"  failed: {chk.name} = {chk.value:.4g} (limit {chk.kind} {chk.limit:g})"
+                    )
+        print(f"wrote {paths['html']}, {paths['json']}")
+    return 0 if passed else 1
+
+
+# -- import / export -----------------------------------------------------------------------
+def cmd_import(args: argparse.Namespace) -> int:
+    from helitwin.cli import load_rig_arg
+    from twin.errors import UserError
+    from twin.importers import parse_channel_map, read_can_log, read_mat_log, write_imported
+
+    rig = load_rig_arg(args)
+    files = [Path(f) for f in args.files]
+    suffixes = {f.suffix.lower() for f in files}
+    if suffixes <= {".mat"}:
+        if not args.map:
+            raise UserError("import: MAT files need --map, e.g. --map pitch=1:deg,yaw=2:deg,"
+                            "v_pitch=3,v_yaw=4")  # fmt: skip
+        cols = read_mat_log(files, parse_channel_map(args.map), rig)
+        origin = {"format": "QUARC/Simulink MAT", "files": [str(f) for f in files],
+                  "map": args.map}  # fmt: skip
+    else:
+        if len(files) != 1:
+            raise UserError("import: give one CAN log at a time")
+        cols = read_can_log(files[0], args.dbc, rig, node_id=args.node)
+        origin = {"format": "python-can log", "files": [str(files[0])], "dbc": str(args.dbc),
+                  "node_id": args.node}  # fmt: skip
+    out = write_imported(cols, args.out, rig, origin)
+    n = len(cols["t"])
+    if args.json:
+        _print_json({"out": str(out), "rows": n, "duration_s": float(cols["t"][-1] - cols["t"][0])})
+    else:
+        print(f"wrote {out} (+ .json): {n} rows, {cols['t'][-1] - cols['t'][0]:.3f} s")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from twin.importers import export_mat
+
+    out = export_mat(args.log, args.mat)
+    print(f"wrote {out}")
+    return 0
+
+
+# -- fit -----------------------------------------------------------------------------------
+def cmd_fit(args: argparse.Namespace) -> int:
+    from helitwin.cli import load_rig_arg
+    from twin.fit import fit_rig, parse_param_names, write_fit_outputs
+    from twin.rig import load_rig
+
+    names = parse_param_names(args.params)
+    rig = load_rig_arg(args)
+    if args.locked_axis is not None:
+        values = rig.params.as_dict()
+        values.pop("g")
+        values["locked_axis"] = args.locked_axis
+        rig = load_rig(None, **values)
+    result = fit_rig(args.logs, names, rig, chunk_s=args.chunk, max_iters=args.max_iters)
+    paths = write_fit_outputs(result, args.out, args.report_dir)
+    if args.json:
+        _print_json({**result.as_dict(), "outputs": {k: str(v) for k, v in paths.items()}})
+        return 0
+    print(f"fit of {', '.join(names)} to {len(result.logs)} log(s): {result.chunks} chunks of "
+          f"{result.chunk_s:.1f} s, {result.evaluations} rollouts of the chunks, "
+          f"{result.seconds:.1f} s")  # fmt: skip
+    print(f"  {'parameter':<12} {'initial':>12} {'fitted':>12} {'+-95%':>10} {'written':>12}")
+    for n in names:
+        ci = result.interval95[n]
+        print(f"  {n:<12} {result.initial[n]:>12.6g} {result.fitted[n]:>12.6g} "
+              f"{ci:>10.2g} {result.written[n]:>12.6g}")  # fmt: skip
+    for axis in result.fit_percent_after:
+        print(f"  fit percent {axis} (chunked): {result.fit_percent_before[axis]:.1f} -> "
+              f"{result.fit_percent_after[axis]:.1f}")  # fmt: skip
+    print(f"wrote {paths['config']}, {paths['sysid_report']}, {paths['comparison']}, "
+          f"{paths['json']}")  # fmt: skip
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
+    """Add compare, import, export and fit to the helitwin parser."""
+    from helitwin.cli import positive_float
+
+    p = sub.add_parser(
+        "compare",
+        help="compare a rig log with the twin: lag, gap, report; exit 1 beyond thresholds",
+        description="Compare REAL with SIM, or, with REAL alone, with the twin's closed-loop "
+        "and open-loop counterparts. Exit status 1 when a threshold is exceeded.",
+    )
+    p.set_defaults(handler=cmd_compare)
+    p.add_argument("real", help="the rig's log (CSV; sidecar beside it)")
+    p.add_argument("sim", nargs="?", help="a simulated log; omitted: the twin's counterparts")
+    p.add_argument("--out", help="report folder (default: REAL_compare beside REAL)")
+    p.add_argument("--thresholds", metavar="FILE", help="limits (TOML); default: built in")
+    p.add_argument("--remove-lag", action="store_true", help="shift the sim by the lag first")
+    rig_flag(p)
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+
+    p = sub.add_parser(
+        "import",
+        help="import a QUARC/Simulink MAT log or a python-can log as a helitwin log",
+        description="MAT files (To File arrays or Structure With Time) need --map; CAN logs "
+        "(.asc, .blf, .csv) are decoded with the DBC.",
+    )
+    p.set_defaults(handler=cmd_import)
+    p.add_argument("files", nargs="+", help="MAT file(s), or one CAN log")
+    p.add_argument("--out", required=True, help="the log to write (CSV + sidecar)")
+    p.add_argument("--map", help="CHANNEL=[ARRAY/]ROW[:UNIT],... or a .toml file with [map]")
+    p.add_argument("--dbc", default=str(DEFAULT_DBC), help="DBC for CAN logs")
+    p.add_argument("--node", type=int, default=None, help="CAN node id (default: any node)")
+    rig_flag(p)
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+
+    p = sub.add_parser("export", help="export a log to MAT (v5) for MATLAB")
+    p.set_defaults(handler=cmd_export)
+    p.add_argument("log", help="a helitwin log (CSV)")
+    p.add_argument("--mat", required=True, help="the MAT file to write")
+
+    p = sub.add_parser(
+        "fit",
+        help="fit rig parameters to logs with mujoco.sysid; write a fitted rig config",
+        description="Replays the logged voltages through the twin in chunks, each from the "
+        "logged state, and fits the named parameters (mujoco.sysid).",
+    )
+    p.set_defaults(handler=cmd_fit)
+    p.add_argument("logs", nargs="+", help="logs (CSV) with t, pitch, yaw, v_pitch, v_yaw")
+    p.add_argument("--params", required=True, help="NAME,... e.g. B_p,B_y,K_pp,K_yy")
+    p.add_argument("--out", required=True, help="the fitted rig config (TOML) to write")
+    p.add_argument("--report-dir", help="folder for reports (default: OUT_fit beside OUT)")
+    p.add_argument("--chunk", type=positive_float, default=3.0, help="chunk length, s")
+    p.add_argument("--max-iters", type=int, default=50, help="optimiser iterations per round")
+    p.add_argument("--locked-axis", choices=("none", "pitch", "yaw"), help="override the rig's")
+    rig_flag(p)
+    p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -1,0 +1,133 @@
+"""The paper's experiment on a rig interface: through the emulator it follows the twin."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.can_rig import CanRig
+from drivers.experiment import run_on_rig
+from drivers.factory import is_driver_spec, open_rig, parse_spec
+from drivers.serial_rig import SerialRig
+from helitwin.cli import main
+from twin.errors import UserError
+from twin.experiments import disturbance_scenario, paper_scenario, run_experiment
+from twin.logs import read_log
+
+# See tests/drivers/test_emulator.py: a shared 2-core machine stalls processes for tens of ms;
+# for a 30 s real-time run both the host's stale limit and the rig's watchdog get 200 ms.
+STALE_S = 0.2
+WATCHDOG = ("--watchdog", "200")
+
+
+def make_interface(transport: str, device: str, rig):
+    if transport == "slcan":
+        return CanRig(
+            rig.params, interface="slcan", channel=device, bitrate=1_000_000, sleep_after_open=0
+        )
+    return SerialRig(device, rig.params)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("transport", ["slcan", "serial"])
+def test_paper_experiment_through_the_emulator_follows_the_twin(tmp_path, emulator, rig, transport):
+    emu = emulator("--transport", transport, *WATCHDOG)
+    with make_interface(transport, emu.device, rig) as interface:
+        result = run_on_rig(
+            paper_scenario(), interface, rig, tmp_path / "rig", stale_after_s=STALE_S, figures=False
+        )
+    twin = run_experiment(paper_scenario(), tmp_path / "twin", rig, figures=False)
+    real, sim = read_log(result.log), read_log(twin.log)
+    assert real.metadata["status"] == "complete"
+    for axis in ("pitch", "yaw"):
+        follow = np.interp(real.t, sim.t, sim[axis])
+        rms_deg = math.degrees(float(np.sqrt(np.mean((real[axis] - follow) ** 2))))
+        assert rms_deg < 0.5, (axis, rms_deg)
+    assert result.metrics["pitch"]["max_abs_error_last_deg"] < 0.5
+    assert result.metrics["yaw"]["max_abs_error_last_deg"] < 0.5
+
+
+def test_run_cli_on_the_serial_emulator(tmp_path, emulator, capsys):
+    emu = emulator("--transport", "serial")
+    out = tmp_path / "run"
+    code = main(
+        [
+            "run",
+            "paper",
+            "--rig",
+            f"serial:{emu.device}",
+            "--duration",
+            "1.5",
+            "--out",
+            str(out),
+            "--quiet",
+            "--json",
+        ]
+    )
+    assert code == 0
+    log = read_log(out / "log.csv")
+    assert log.metadata["source"]["interface"] == "SerialRig"
+    assert len(log) > 1000 and (out / "metrics.json").exists()
+
+
+def test_run_cli_reports_a_lost_link_in_one_line(tmp_path, emulator, capsys):
+    emu = emulator("--transport", "serial", "--disconnect-after", "1")
+    out = tmp_path / "run"
+    code = main(
+        [
+            "run",
+            "paper",
+            "--rig",
+            f"serial:{emu.device}",
+            "--duration",
+            "5",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err[-1].startswith("helitwin: error:") and "Traceback" not in "\n".join(err)
+    log = read_log(out / "log.csv")  # kept up to the fault
+    assert 500 < len(log) < 1500
+    assert log["v_pitch"][-1] == 0.0 or log.metadata["status"].startswith("fault")
+
+
+def test_specs():
+    assert parse_spec("can:slcan:/dev/ttyACM0@500000") == {
+        "kind": "can",
+        "interface": "slcan",
+        "channel": "/dev/ttyACM0",
+        "bitrate": 500000,
+    }
+    assert parse_spec("serial:/dev/ttyUSB0") == {"kind": "serial", "port": "/dev/ttyUSB0"}
+    assert parse_spec("twin:realtime") == {"kind": "twin", "realtime": True}
+    assert is_driver_spec("can:") and not is_driver_spec("lab.toml")
+    for bad in ("can:slcan", "serial:", "usb:x", "serial:/dev/x@fast"):
+        with pytest.raises(UserError):
+            parse_spec(bad)
+
+
+def test_the_twin_behind_the_interface_matches_the_twin(tmp_path, rig):
+    with open_rig({"kind": "twin"}, rig) as interface:
+        result = run_on_rig(paper_scenario(3.0), interface, rig, tmp_path / "a", figures=False)
+    direct = run_experiment(paper_scenario(3.0), tmp_path / "b", rig, figures=False)
+    a, b = read_log(result.log), read_log(direct.log)
+    n = min(len(a), len(b))
+    # Row 0 of the rig is read after activation, once the body has settled onto its stop
+    # (one count below the zero), so the controllers start one count apart; after that the
+    # runs agree to within a count of the pitch encoder.
+    count = 2 * math.pi / rig.params.pitch_cpr
+    assert np.max(np.abs(a["pitch"][1:n] - b["pitch"][1:n])) <= count * 1.001  # CSV digits
+    assert np.sqrt(np.mean((a["pitch"][:n] - b["pitch"][:n]) ** 2)) < 0.5 * count
+
+
+def test_a_rig_cannot_take_disturbances(tmp_path, rig):
+    with (
+        open_rig({"kind": "twin"}, rig) as interface,
+        pytest.raises(UserError, match="only the twin"),
+    ):
+        run_on_rig(disturbance_scenario(), interface, rig, tmp_path)

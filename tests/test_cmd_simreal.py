@@ -1,0 +1,92 @@
+"""compare, import, export and fit on the command line: exit codes 0, 1 and 2."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+from scipy import io as sio
+
+from helitwin import cli
+from helitwin.cmd_simreal import register
+from twin.synthetic import synthetic_log
+
+
+def _main(argv):
+    """helitwin's main with these subcommands registered, as the lead's one line will."""
+    original = cli.build_parser
+
+    def build():
+        parser = original()
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        if "compare" not in sub.choices:
+            register(sub, lambda p: p.add_argument("--rig", metavar="CONFIG"))
+        return parser
+
+    cli.build_parser = build
+    try:
+        return cli.main(argv)
+    finally:
+        cli.build_parser = original
+
+
+@pytest.fixture(scope="module")
+def paper_log(tmp_path_factory):
+    return synthetic_log(tmp_path_factory.mktemp("rig") / "run.csv", "paper", duration=3.0)
+
+
+def test_compare_counterparts_and_exit_codes(paper_log, tmp_path, capsys):
+    loose = tmp_path / "loose.toml"
+    loose.write_text("lag_s_max = 1.0\n[pitch]\nrmse_deg_max = 1000\n[yaw]\n"
+                     "rmse_deg_max = 1000\n[v_pitch]\n[v_yaw]\n")  # fmt: skip
+    rc = _main(["compare", str(paper_log), "--out", str(tmp_path / "r"), "--quiet", "--json",
+                "--thresholds", str(loose)])  # fmt: skip
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["passed"]
+    assert [c["label"] for c in out["comparisons"]] == ["closed loop", "open loop"]
+    assert (tmp_path / "r" / "report.html").exists()
+    assert (tmp_path / "r" / "comparison.json").exists()
+    strict = tmp_path / "strict.toml"
+    strict.write_text("[pitch]\nfit_percent_min = 99.99\n")
+    rc = _main(["compare", str(paper_log), str(tmp_path / "r" / "twin" / "open_loop.csv"),
+                "--out", str(tmp_path / "s"), "--thresholds", str(strict)])  # fmt: skip
+    assert rc == 1
+    assert "failed: pitch fit_percent_min" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("t,pitch,yaw,pitch_ref,yaw_ref,v_pitch,v_yaw\n0,0,0,0,0,0,0\n0.001,0,0,0", "row 3 has"),
+        ("t,pitch,yaw,pitch_ref,yaw_ref,v_pitch,v_yaw\n0,nan,0,0,0,0,0\n", "column pitch is"),
+        ("t,pitch,yaw,pitch_ref,yaw_ref,v_pitch,v_yaw\n0,0,0,0,0,0,0\n0,0,0,0,0,0,0\n",
+         "duplicated"),
+        ("t,pitch,yaw,v_pitch\n0,0,0,0\n", "missing column"),
+    ],
+)  # fmt: skip
+def test_bad_logs_give_one_line(paper_log, tmp_path, capsys, body, message):
+    bad = tmp_path / "bad.csv"
+    bad.write_text(body)
+    assert _main(["compare", str(bad), str(paper_log)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_import_export(tmp_path, capsys):
+    t = np.arange(100) * 1e-3
+    sio.savemat(tmp_path / "q.mat", {"q": np.vstack([t, t, -t, 0 * t + 2, 0 * t])})
+    log = tmp_path / "log.csv"
+    assert _main(["import", str(tmp_path / "q.mat"), "--out", str(log), "--map",
+                  "pitch=1:deg,yaw=2:rad,v_pitch=3,v_yaw=4"]) == 0  # fmt: skip
+    assert "wrote" in capsys.readouterr().out
+    assert _main(["export", str(log), "--mat", str(tmp_path / "o.mat")]) == 0
+    assert sio.loadmat(tmp_path / "o.mat")["v_pitch"].ravel()[0] == 2.0
+    assert _main(["import", str(tmp_path / "q.mat"), "--out", str(log), "--map",
+                  "pitch=nope/1,yaw=2,v_pitch=3,v_yaw=4"]) == 2  # fmt: skip
+    assert "no array 'nope'" in capsys.readouterr().err
+
+
+def test_fit_bad_parameter(paper_log, tmp_path, capsys):
+    assert _main(["fit", str(paper_log), "--params", "B_p,zeta", "--out",
+                  str(tmp_path / "f.toml")]) == 2  # fmt: skip
+    assert "'zeta' is unknown" in capsys.readouterr().err

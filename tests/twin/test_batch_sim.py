@@ -1,0 +1,147 @@
+"""simulate_batch against the scalar twin (Twin + HeliController) and twin.metrics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers import PAPER_TABLE_GAINS
+from controllers.batch import BatchHeliController
+from twin.batch_sim import AXIS_METRICS, BatchDisturbance, simulate_batch
+from twin.errors import UserError
+from twin.experiments import Scenario, make_controller, simulate
+from twin.metrics import axis_metrics
+from twin.rig import load_rig
+from twin.sim import Twin
+
+DURATION = 3.0  # s
+YAW_REF = math.radians(10.0)
+PITCH0 = [None, -0.3, 0.1]
+YAW0 = [0.0, 0.2, -0.1]
+
+
+@pytest.fixture(scope="module")
+def setup() -> dict[str, object]:
+    rigs = [
+        load_rig(),
+        load_rig(None, B_p=0.6, K_pp=0.19, m_heli=1.45),
+        load_rig(None, B_y=0.4, K_yy=0.08, l_cm=0.19),
+    ]
+    nominal = load_rig()
+    config = make_controller(nominal.params, PAPER_TABLE_GAINS).config
+    dist = BatchDisturbance(
+        np.array([0.7, 1.9]),
+        np.array([[[0.0, 0.0], [0.0, 0.0]], [[0.2, -0.05], [-0.1, 0.08]], [[-0.3, 0.1], [0, 0]]]),
+    )
+    run = simulate_batch(
+        [r.model for r in rigs],
+        BatchHeliController([config] * 3),
+        0.0,
+        YAW_REF,
+        DURATION,
+        PITCH0,
+        YAW0,
+        dist,
+        nthread=2,
+        record=True,
+    )
+    return {"rigs": rigs, "nominal": nominal, "config": config, "dist": dist, "run": run}
+
+
+def _scalar(setup: dict[str, object], i: int) -> np.ndarray:
+    """The rows twin.experiments.simulate logs for simulation i."""
+    rig = setup["rigs"][i]  # type: ignore[index]
+    dist = setup["dist"].case(i)  # type: ignore[attr-defined]
+    scenario = Scenario("t", 0.0, YAW_REF, DURATION, PITCH0[i], YAW0[i], dist)
+    rows: list[tuple[float, ...]] = []
+
+    class Rows:
+        def append(self, row: tuple[float, ...]) -> None:
+            rows.append(row)
+
+    controller = make_controller(setup["nominal"].params, PAPER_TABLE_GAINS)  # type: ignore[attr-defined]
+    simulate(Twin(rig), controller, scenario, Rows())  # type: ignore[arg-type]
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("i", range(3))
+def test_batch_gives_the_scalar_twins_trajectories(setup: dict[str, object], i: int) -> None:
+    a = _scalar(setup, i)
+    tr = setup["run"].trajectories  # type: ignore[attr-defined]
+    assert tr["pitch"].shape == (3, a.shape[0])
+    # Columns of twin.experiments.simulate: t, pitch, yaw, refs, v_pitch, v_yaw, true state.
+    for name, col in (("pitch", 1), ("yaw", 2), ("v_pitch", 5), ("v_yaw", 6)):
+        np.testing.assert_array_equal(tr[name][i], a[:, col], err_msg=name)
+    for name, col in (("pitch_true", 7), ("yaw_true", 8)):
+        np.testing.assert_array_equal(tr[name][i], a[:, col], err_msg=name)
+    np.testing.assert_array_equal(tr["t"], a[:, 0])
+    # The disturbance acted (the trajectories differ from an undisturbed run).
+    if i > 0:
+        assert np.ptp(tr["pitch_true"][i]) > 0.1
+
+
+def test_streamed_metrics_are_twin_metrics(setup: dict[str, object]) -> None:
+    run = setup["run"]
+    tr = run.trajectories  # type: ignore[attr-defined]
+    for i, rig in enumerate(setup["rigs"]):  # type: ignore[arg-type]
+        p = rig.params
+        y0s = {"pitch": p.pitch_min if PITCH0[i] is None else PITCH0[i], "yaw": YAW0[i]}
+        for axis, ref, vmax in (("pitch", 0.0, p.v_pitch_max), ("yaw", YAW_REF, p.v_yaw_max)):
+            ref_m = axis_metrics(
+                tr["t"], tr[axis][i], ref, tr[f"v_{axis}"][i], vmax, y0=y0s[axis]
+            ).as_dict()
+            got = {k: float(getattr(run, axis)[k][i]) for k in AXIS_METRICS}
+            for k in AXIS_METRICS:
+                np.testing.assert_allclose(got[k], ref_m[k], rtol=1e-12, atol=0, err_msg=k)
+    assert run.finite.all() and not run.hit_stop.any() and not run.warnings.any()  # type: ignore[attr-defined]
+
+
+def test_threads_do_not_change_results(setup: dict[str, object]) -> None:
+    rigs = setup["rigs"]
+    config = setup["config"]
+    runs = [
+        simulate_batch(
+            [r.model for r in rigs],  # type: ignore[attr-defined]
+            BatchHeliController([config] * 3),  # type: ignore[list-item]
+            0.0,
+            YAW_REF,
+            1.0,
+            PITCH0,
+            YAW0,
+            nthread=n,
+        )
+        for n in (1, 2)
+    ]
+    for axis in ("pitch", "yaw"):
+        for k in AXIS_METRICS:
+            np.testing.assert_array_equal(getattr(runs[0], axis)[k], getattr(runs[1], axis)[k])
+
+
+def test_a_run_into_the_upper_stop_is_flagged() -> None:
+    rig = load_rig()
+    config = make_controller(rig.params, PAPER_TABLE_GAINS).config
+    # A set-point 1 deg below the upper stop (35 deg): the 17 % overshoot reaches the stop.
+    run = simulate_batch(
+        [rig.model, rig.model],
+        BatchHeliController([config] * 2),
+        math.radians(34.0),
+        0.0,
+        2.0,
+        [None, math.radians(34.0)],
+        [0.0, 0.0],
+    )
+    assert run.hit_stop.tolist() == [True, False]
+
+
+def test_bad_inputs_are_user_errors() -> None:
+    rig = load_rig()
+    config = make_controller(rig.params, PAPER_TABLE_GAINS).config
+    with pytest.raises(UserError, match="controllers for"):
+        simulate_batch([rig.model], BatchHeliController([config] * 2), 0.0, 0.0, 1.0)
+    with pytest.raises(UserError, match="outside the stops"):
+        simulate_batch([rig.model], BatchHeliController([config]), 0.0, 0.0, 1.0, [1.0])
+    slow = load_rig(None, control_rate=500.0, timestep=0.002)
+    with pytest.raises(UserError, match="timestep or control rate"):
+        simulate_batch([rig.model, slow.model], BatchHeliController([config] * 2), 0.0, 0.0, 1.0)

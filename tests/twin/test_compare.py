@@ -1,0 +1,113 @@
+"""Sim-to-real comparison: fit percent by hand, lag against scipy, gaps on synthetic logs."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal as sps
+
+from twin.compare import (
+    DEFAULT_THRESHOLDS,
+    compare_logs,
+    estimate_lag,
+    fit_percent,
+    load_thresholds,
+)
+from twin.errors import UserError
+from twin.logs import BASE_COLUMNS, LogWriter
+from twin.replay import replay
+from twin.rig import load_rig
+from twin.synthetic import identification_input, perturbed_rig
+
+
+def test_fit_percent_by_hand():
+    y = np.array([1.0, 3.0, 2.0, 5.0])
+    yhat = np.array([1.5, 2.5, 2.0, 4.0])
+    mean = sum(y) / 4
+    num = math.sqrt(sum((a - b) ** 2 for a, b in zip(y, yhat, strict=True)))
+    den = math.sqrt(sum((a - mean) ** 2 for a in y))
+    assert fit_percent(y, yhat) == pytest.approx(100 * (1 - num / den))
+    assert fit_percent(y, y) == 100.0
+    assert fit_percent(y, np.full(4, mean)) == pytest.approx(0.0)
+    assert math.isnan(fit_percent(np.ones(3), np.zeros(3)))
+
+
+def test_lag_matches_scipy_correlate():
+    rng = np.random.default_rng(1)
+    dt = 1e-3
+    base = np.convolve(rng.standard_normal(6000), np.ones(50) / 50, mode="same")
+    shift = 37
+    sim = base[:5000]
+    real = base[:5000] * 0 + np.concatenate([np.zeros(shift), base[: 5000 - shift]])
+    est = estimate_lag([real], [sim], dt, max_lag=0.2)
+    xc = sps.correlate(real - real.mean(), sim - sim.mean(), mode="full")
+    lags = sps.correlation_lags(len(real), len(sim), mode="full")
+    scipy_lag = lags[np.argmax(xc)] * dt
+    assert scipy_lag == pytest.approx(shift * dt)
+    assert est.lag == pytest.approx(scipy_lag, abs=0.5 * dt)
+    assert est.correlation > 0.99
+
+
+def _write(path, t, **cols):
+    with LogWriter(path, (), {"source": "test"}) as w:
+        n = len(t)
+        nan = np.full(n, np.nan)
+        data = [t] + [cols.get(c, nan if c.endswith("_ref") else np.zeros(n)) for c in
+                      BASE_COLUMNS[1:]]  # fmt: skip
+        w.extend(np.column_stack(data))
+    return path
+
+
+def test_compare_reports_the_input_delay_as_lag(tmp_path):
+    """A rig with a 5 ms input delay against the same twin without it: lag ~ +5 ms."""
+    truth = perturbed_rig(input_delay=0.005)
+    inp = identification_input(truth, 6.0)
+    real = replay(inp, tmp_path / "real.csv", truth, encoder_noise=3e-4).out
+    values = truth.params.as_dict()
+    values.pop("g")
+    values["input_delay"] = 0.0
+    sim = replay(inp, tmp_path / "sim.csv", load_rig(None, **values)).out
+    comp = compare_logs(real, sim)
+    # Not a pure shift: the delayed rig sees 0 V for its first 5 ms, a transient that pulls
+    # the estimate down (4.5 ms when the first second is left out); the sign and size show.
+    assert 0.001 < comp.lag.lag < 0.008
+    assert 0.003 < comp.channels["yaw"].lag < 0.008
+    removed = compare_logs(real, sim, remove_lag=True)
+    assert removed.channels["pitch"].rmse < comp.channels["pitch"].rmse
+    assert comp.channels["v_pitch"].rmse == 0.0  # same voltages
+    nominal = replay(inp, tmp_path / "nominal.csv", load_rig()).out
+    gap = compare_logs(real, nominal)
+    assert gap.channels["pitch"].fit_percent < comp.channels["pitch"].fit_percent
+    assert not gap.passed  # the unfitted twin misses the default thresholds
+
+
+def test_logs_that_do_not_overlap(tmp_path):
+    t = np.arange(0, 1, 0.01)
+    a = _write(tmp_path / "a.csv", t)
+    b = _write(tmp_path / "b.csv", t + 5.0)
+    with pytest.raises(UserError, match="do not overlap in time"):
+        compare_logs(a, b)
+
+
+def test_thresholds_file(tmp_path):
+    f = tmp_path / "t.toml"
+    f.write_text("lag_s_max = 0.01\n[pitch]\nfit_percent_min = 95.0\n")
+    th = load_thresholds(f)
+    assert th["lag_s_max"] == 0.01 and th["pitch"] == {"fit_percent_min": 95.0}
+    assert th["yaw"] == DEFAULT_THRESHOLDS["yaw"]
+    f.write_text("[pitch]\nfit = 95.0\n")
+    with pytest.raises(UserError, match=r"unknown key pitch\.fit"):
+        load_thresholds(f)
+    f.write_text("[roll]\nfit_percent_min = 1\n")
+    with pytest.raises(UserError, match="unknown key 'roll'"):
+        load_thresholds(f)
+
+
+def test_clock_offset_is_a_pure_lag(tmp_path):
+    t = np.arange(0.0, 4.0, 1e-3)
+    pitch = 0.3 * np.sin(2 * np.pi * 0.7 * t) + 0.1 * np.sin(2 * np.pi * 2.1 * t)
+    sim = _write(tmp_path / "sim.csv", t, pitch=pitch, yaw=np.cos(t))
+    real = _write(tmp_path / "real.csv", t + 0.0123, pitch=pitch, yaw=np.cos(t))
+    comp = compare_logs(real, sim)
+    assert comp.lag.lag == pytest.approx(0.0123, abs=2e-4)
+    assert compare_logs(real, sim, remove_lag=True).channels["pitch"].rmse < 1e-4

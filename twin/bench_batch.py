@@ -1,0 +1,165 @@
+"""Benchmarks of the batch loop and of Dask, as JSON-ready dicts like :mod:`twin.bench`'s.
+
+``bench_batch``: cost per simulated control step of :func:`twin.batch_sim.simulate_batch`
+(``mujoco.batch`` + the numpy controller) against the serial closed loop
+(:func:`twin.experiments.simulate`, no log), and the speed-up from 1 to 2 threads.
+``bench_dask``: a study on a Dask ``LocalCluster`` against the same study run locally.
+Timings are medians of ``repeats`` runs; on a shared 2-core machine they vary by tens of
+percent between runs, so these are ratios measured in one process a moment apart.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+from controllers import PAPER_TABLE_GAINS
+from controllers.batch import BatchHeliController
+from twin.rig import Rig
+
+__all__ = ["bench_batch", "bench_dask"]
+
+BATCH_SIMS = 128  # simulations in the benchmark's batch
+DASK_RUNS = 1000  # simulations of the Dask benchmark (issue #6)
+DASK_MAX_DURATION = 2.0  # s per Dask benchmark run: 1000 x 30 s is minutes on 2 cores
+
+
+def _median_time(fn: Callable[[], Any], repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
+    """The paper's experiment on a batch of :data:`BATCH_SIMS` vs the serial loop.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig (every simulation of the batch runs it).
+    duration : float
+        Simulated seconds per run.
+    repeats : int
+        Runs per figure (median).
+
+    Returns
+    -------
+    dict
+        ``per_control_step_us`` (batch, 2 threads, per simulation), ``serial_us`` (the
+        serial closed loop without log), ``ratio`` (target <= 0.5), ``threads_1_us``,
+        ``threads_2_us``, ``thread_speedup`` (target >= 1.7) and ``raw_mj_step_us``
+        (MuJoCo's own loop, :func:`twin.bench.raw_step_cost`).
+    """
+    from twin.batch_sim import simulate_batch
+    from twin.bench import excitation, raw_step_cost
+    from twin.experiments import make_controller, paper_scenario, simulate
+    from twin.sim import Twin
+
+    scenario = paper_scenario(duration)
+    n = round(duration / rig.params.control_period)
+    config = make_controller(rig.params, PAPER_TABLE_GAINS).config
+
+    def serial() -> None:
+        simulate(Twin(rig), make_controller(rig.params, PAPER_TABLE_GAINS), scenario, None)
+
+    def batch(threads: int) -> Callable[[], None]:
+        def run() -> None:
+            simulate_batch(
+                [rig.model] * BATCH_SIMS,
+                BatchHeliController([config] * BATCH_SIMS),
+                scenario.pitch_ref,
+                scenario.yaw_ref,
+                duration,
+                nthread=threads,
+            )
+
+        return run
+
+    serial_s = _median_time(serial, repeats) / n
+    t1 = _median_time(batch(1), repeats) / (n * BATCH_SIMS)
+    t2 = _median_time(batch(2), repeats) / (n * BATCH_SIMS)
+    raw = raw_step_cost(rig, excitation(rig, duration), repeats)
+    return {
+        "name": "batch_paper",
+        "control_steps": n,
+        "simulations": BATCH_SIMS,
+        "raw_mj_step_us": raw * 1e6,
+        "per_control_step_us": t2 * 1e6,
+        "serial_us": serial_s * 1e6,
+        "ratio": t2 / serial_s,
+        "target_ratio": 0.5,
+        "threads_1_us": t1 * 1e6,
+        "threads_2_us": t2 * 1e6,
+        "thread_speedup": t1 / t2,
+        "target_thread_speedup": 1.7,
+    }
+
+
+def bench_dask(
+    rig: Rig,
+    duration: float,
+    repeats: int,
+    runs: int = DASK_RUNS,
+    chunk: int = 125,
+    workers: int = 2,
+) -> dict[str, Any]:
+    """A study of ``runs`` simulations on a Dask ``LocalCluster`` vs the local batch.
+
+    Each run lasts ``min(duration, DASK_MAX_DURATION)`` s (1000 runs of 30 s take minutes on
+    two cores). Locally the chunks run one after another with ``workers`` threads each;
+    on the cluster each chunk is a task on one of ``workers`` worker processes with one
+    thread. The cluster's start-up is not timed.
+
+    Returns
+    -------
+    dict
+        ``local_s``, ``dask_s`` (medians), ``overhead`` = ``dask_s / local_s - 1`` (target
+        < 0.15), ``per_control_step_us`` on the cluster, and the sizes.
+    """
+    from dask.distributed import LocalCluster
+
+    from twin.montecarlo import DEFAULT_PERTURB, StudySettings, parse_perturb, run_study
+
+    d = min(duration, DASK_MAX_DURATION)
+    settings = StudySettings(
+        n=runs,
+        seed=0,
+        perturb=parse_perturb(DEFAULT_PERTURB),
+        duration=d,
+        steady_window=min(5.0, d / 2),
+        chunk=chunk,
+        threads=workers,
+    )
+    local = _median_time(lambda: run_study(rig, settings), repeats)
+    remote_settings = replace(settings, threads=1)
+    with LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        address = cluster.scheduler_address
+        run_study(rig, replace(remote_settings, n=workers, chunk=1), cluster=address)  # warm-up
+        remote = _median_time(lambda: run_study(rig, remote_settings, cluster=address), repeats)
+    steps = runs * round(d / rig.params.control_period)
+    return {
+        "name": "dask_localcluster",
+        "runs": runs,
+        "run_duration_s": d,
+        "chunk": chunk,
+        "workers": workers,
+        "control_steps": steps,
+        "local_s": local,
+        "dask_s": remote,
+        "overhead": remote / local - 1.0,
+        "target_overhead": 0.15,
+        "per_control_step_us": remote / steps * 1e6,
+        "local_per_control_step_us": local / steps * 1e6,
+        "ratio": remote / local,
+        "target_ratio": 1.15,
+        "note": "" if math.isclose(d, duration) else f"runs shortened to {d:g} s",
+    }

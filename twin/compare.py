@@ -1,0 +1,628 @@
+"""Sim-to-real comparison: two logs on one time base, their lag, their gap, and a verdict.
+
+:func:`compare_logs` puts a real and a simulated log (:mod:`twin.logs`) on a common time
+base, estimates the time lag between them by overlap-normalised cross-correlation, and
+measures the gap per channel (``pitch, yaw, v_pitch, v_yaw``):
+
+- RMSE and maximum absolute error of the residual ``e = y_real - y_sim``;
+- fit percent in the convention of MATLAB's ``compare`` (System Identification Toolbox),
+  ``100 (1 - ||y - yhat|| / ||y - mean(y)||)`` with ``y`` the real (measured) signal and
+  ``yhat`` the simulated one: 100 % is a perfect fit, 0 % is no better than the mean, and it
+  is negative when worse;
+- step metrics (:func:`twin.metrics.axis_metrics`) of each log, and their difference.
+
+:func:`check_thresholds` compares the gap with limits (:func:`load_thresholds`, TOML), and
+:func:`counterparts` builds the twin's two counterparts of a rig log: the same closed-loop
+experiment, and the rig's voltages replayed open loop. A driver loop calls
+``counterparts(real_log, rig, out_dir)`` then :func:`compare_logs` on each.
+
+Lag convention: ``lag > 0`` means the real log lags the simulated one,
+``real(t) ~ sim(t - lag)`` (a rig with an input delay the twin lacks shows a positive lag).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import signal as sps
+
+from twin.errors import UserError
+from twin.logs import Log, read_log
+from twin.metrics import axis_metrics
+from twin.rig import Rig
+
+__all__ = [
+    "ANGLE_CHANNELS",
+    "CHANNELS",
+    "DEFAULT_THRESHOLDS",
+    "ChannelGap",
+    "Check",
+    "Comparison",
+    "LagEstimate",
+    "check_thresholds",
+    "compare_logs",
+    "counterparts",
+    "estimate_lag",
+    "fit_percent",
+    "load_thresholds",
+]
+
+CHANNELS = ("pitch", "yaw", "v_pitch", "v_yaw")
+ANGLE_CHANNELS = ("pitch", "yaw")
+UNITS = {"pitch": "rad", "yaw": "rad", "v_pitch": "V", "v_yaw": "V"}
+MAX_LAG_S = 0.5  # default search range of the lag, +- seconds
+
+# Limits a comparison must meet. Angles in degrees, voltages in volts, lag in seconds.
+# Chosen for the Quanser rig against its twin: a fitted twin meets them with a margin, the
+# reference twin against an unfitted rig often does not (which is the point of the check).
+DEFAULT_THRESHOLDS: dict[str, Any] = {
+    "lag_s_max": 0.05,
+    "pitch": {"fit_percent_min": 80.0, "rmse_deg_max": 3.0},
+    "yaw": {"fit_percent_min": 60.0, "rmse_deg_max": 6.0},
+    "v_pitch": {"rmse_v_max": 3.0},
+    "v_yaw": {"rmse_v_max": 3.0},
+}
+_CHANNEL_KEYS = {
+    "pitch": ("fit_percent_min", "rmse_deg_max", "max_error_deg_max"),
+    "yaw": ("fit_percent_min", "rmse_deg_max", "max_error_deg_max"),
+    "v_pitch": ("fit_percent_min", "rmse_v_max", "max_error_v_max"),
+    "v_yaw": ("fit_percent_min", "rmse_v_max", "max_error_v_max"),
+}
+
+
+def fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
+    """Fit percent of a prediction, MATLAB ``compare``'s NRMSE convention.
+
+    Parameters
+    ----------
+    y
+        Measured signal (any unit), 1-D.
+    yhat
+        Predicted signal, the same shape and unit.
+
+    Returns
+    -------
+    float
+        ``100 (1 - ||y - yhat|| / ||y - mean(y)||)`` percent; NaN when ``y`` is constant.
+
+    Examples
+    --------
+    >>> fit_percent(np.array([0.0, 1.0, 2.0]), np.array([0.0, 1.0, 2.0]))
+    100.0
+    >>> fit_percent(np.array([0.0, 1.0, 2.0]), np.array([1.0, 1.0, 1.0]))
+    0.0
+    """
+    y = np.asarray(y, dtype=float)
+    yhat = np.asarray(yhat, dtype=float)
+    den = float(np.linalg.norm(y - y.mean()))
+    if den == 0.0:
+        return math.nan
+    return 100.0 * (1.0 - float(np.linalg.norm(y - yhat)) / den)
+
+
+@dataclass(frozen=True)
+class LagEstimate:
+    """A lag between two signals: the estimate, its correlation, and the search range (s)."""
+
+    lag: float
+    correlation: float
+    max_lag: float
+
+
+def _ncc(x: np.ndarray, y: np.ndarray, max_k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Overlap-normalised cross-correlation r[k] of x[n] and y[n - k], k = -max_k..max_k.
+
+    For each k, x and y are restricted to their overlap, de-meaned over it, and r[k] is
+    their correlation coefficient (Pearson's r of the overlapping parts). The sums come
+    from one FFT correlation and cumulative sums, O(N log N).
+    """
+    n = len(x)
+    sxy = sps.correlate(x, y, mode="full", method="fft")  # index n-1+k: sum x[m] y[m-k]
+    ks = np.arange(-max_k, max_k + 1)
+    sxy = sxy[n - 1 + ks]
+    cx, cx2 = np.concatenate(([0.0], np.cumsum(x))), np.concatenate(([0.0], np.cumsum(x * x)))
+    cy, cy2 = np.concatenate(([0.0], np.cumsum(y))), np.concatenate(([0.0], np.cumsum(y * y)))
+    # Overlap for lag k >= 0: x[k:n] with y[0:n-k]; for k < 0: x[0:n+k] with y[-k:n].
+    xa = np.where(ks >= 0, ks, 0)
+    xb = np.where(ks >= 0, n, n + ks)
+    ya = np.where(ks >= 0, 0, -ks)
+    yb = np.where(ks >= 0, n - ks, n)
+    m = (xb - xa).astype(float)
+    sx, sx2 = cx[xb] - cx[xa], cx2[xb] - cx2[xa]
+    sy, sy2 = cy[yb] - cy[ya], cy2[yb] - cy2[ya]
+    cov = sxy - sx * sy / m
+    var = np.maximum(sx2 - sx * sx / m, 0.0) * np.maximum(sy2 - sy * sy / m, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.where(var > 0, cov / np.sqrt(var), 0.0)
+    return ks, r
+
+
+def estimate_lag(
+    real: Sequence[np.ndarray], sim: Sequence[np.ndarray], dt: float, max_lag: float = MAX_LAG_S
+) -> LagEstimate:
+    """Time lag of ``real`` behind ``sim`` (s), from their overlap-normalised correlation.
+
+    Parameters
+    ----------
+    real, sim
+        Channels on the same uniform time base (one array per channel, each the same
+        length); channels that are constant in either log are ignored.
+    dt
+        Sample period of the time base (s).
+    max_lag
+        Search range, +- seconds (at most half the record).
+
+    Returns
+    -------
+    LagEstimate
+        The lag maximising the mean correlation over the channels, refined between samples
+        by a parabola through the peak and its neighbours; ``real(t) ~ sim(t - lag)``.
+    """
+    n = len(real[0])
+    max_k = max(1, min(round(max_lag / dt), n // 2))
+    total = np.zeros(2 * max_k + 1)
+    used = 0
+    for x, y in zip(real, sim, strict=True):
+        if np.ptp(x) == 0 or np.ptp(y) == 0:
+            continue
+        _, r = _ncc(np.asarray(x, float), np.asarray(y, float), max_k)
+        total += r
+        used += 1
+    if used == 0:
+        return LagEstimate(0.0, math.nan, max_k * dt)
+    total /= used
+    i = int(np.argmax(total))
+    shift = 0.0
+    if 0 < i < len(total) - 1:
+        a, b, c = total[i - 1], total[i], total[i + 1]
+        den = a - 2 * b + c
+        if den < 0:
+            shift = 0.5 * (a - c) / den
+    return LagEstimate((i - max_k + shift) * dt, float(total[i]), max_k * dt)
+
+
+@dataclass(frozen=True)
+class ChannelGap:
+    """The gap on one channel (angles in rad, voltages in V)."""
+
+    rmse: float
+    max_error: float
+    fit_percent: float
+    lag: float
+
+    def as_dict(self, channel: str) -> dict[str, Any]:
+        """JSON-ready, with degrees for angles."""
+        d: dict[str, Any] = {
+            "unit": UNITS[channel],
+            "rmse": self.rmse,
+            "max_error": self.max_error,
+            "fit_percent": self.fit_percent,
+            "lag_s": self.lag,
+        }
+        if channel in ANGLE_CHANNELS:
+            d["rmse_deg"] = math.degrees(self.rmse)
+            d["max_error_deg"] = math.degrees(self.max_error)
+        return {
+            k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in d.items()
+        }
+
+
+@dataclass(frozen=True)
+class Check:
+    """One threshold check: a measured value against its limit."""
+
+    name: str
+    value: float
+    limit: float
+    kind: str  # "min" or "max"
+
+    @property
+    def passed(self) -> bool:
+        """True when the value is on the good side of the limit (NaN fails)."""
+        if not math.isfinite(self.value):
+            return False
+        return self.value >= self.limit if self.kind == "min" else self.value <= self.limit
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        value = self.value if math.isfinite(self.value) else None
+        return {
+            "name": self.name,
+            "value": value,
+            "limit": self.limit,
+            "kind": self.kind,
+            "passed": self.passed,
+        }
+
+
+@dataclass
+class Comparison:
+    """Two logs compared: their common time base, lag, gaps and step metrics."""
+
+    real_path: Path
+    sim_path: Path
+    t: np.ndarray
+    real: dict[str, np.ndarray]
+    sim: dict[str, np.ndarray]
+    lag: LagEstimate
+    lag_removed: bool
+    channels: dict[str, ChannelGap]
+    steps: dict[str, Any]
+    metadata: dict[str, Any]
+    label: str = ""
+    checks: list[Check] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        """True when every threshold check passed (and there were some)."""
+        return all(c.passed for c in self.checks)
+
+    def residual(self, channel: str) -> np.ndarray:
+        """``real - sim`` on the common time base."""
+        return self.real[channel] - self.sim[channel]
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (``comparison.json``)."""
+        return _clean(
+            {
+                "label": self.label,
+                "real": str(self.real_path),
+                "sim": str(self.sim_path),
+                "overlap_s": [float(self.t[0]), float(self.t[-1])],
+                "samples": len(self.t),
+                "sample_period_s": float(self.t[1] - self.t[0]) if len(self.t) > 1 else None,
+                "lag": {
+                    "lag_s": self.lag.lag,
+                    "correlation": self.lag.correlation,
+                    "search_range_s": self.lag.max_lag,
+                    "removed": self.lag_removed,
+                    "convention": "lag > 0: the real log lags the sim, real(t) ~ sim(t - lag)",
+                },
+                "channels": {c: g.as_dict(c) for c, g in self.channels.items()},
+                "steps": self.steps,
+                "checks": [c.as_dict() for c in self.checks],
+                "passed": self.passed,
+                "metadata": self.metadata,
+            }
+        )
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _period(log: Log) -> float:
+    t = log.t
+    if len(t) < 2:
+        raise UserError(f"{log.path}: needs at least two samples to compare, got {len(t)}")
+    return float(np.median(np.diff(t)))
+
+
+def _grid(real: Log, sim_t: np.ndarray, sim: Log) -> np.ndarray:
+    start = max(float(real.t[0]), float(sim_t[0]))
+    end = min(float(real.t[-1]), float(sim_t[-1]))
+    dt = max(_period(real), _period(sim))
+    if end - start < 2 * dt:
+        raise UserError(
+            f"{real.path} and {sim.path}: logs do not overlap in time (real spans "
+            f"{real.t[0]:.3f}..{real.t[-1]:.3f} s, sim {sim_t[0]:.3f}..{sim_t[-1]:.3f} s)"
+        )
+    n = math.floor((end - start) / dt + 1e-9) + 1
+    return start + dt * np.arange(n)
+
+
+def _step_metrics(
+    t: np.ndarray, real: dict[str, np.ndarray], sim: dict[str, np.ndarray], refs: dict[str, float]
+) -> dict[str, Any]:
+    """Step metrics of both logs per axis, with the real log's reference and start."""
+    out: dict[str, Any] = {}
+    window = min(5.0, 0.25 * float(t[-1] - t[0]))
+    keys = ("overshoot_percent", "rise_time", "settling_time", "steady_state_error")
+    for axis in ANGLE_CHANNELS:
+        ref = refs.get(axis, math.nan)
+        if not math.isfinite(ref):
+            out[axis] = None  # open loop: no reference, no step
+            continue
+        y0 = float(real[axis][0])
+        v = np.zeros_like(t)
+        m_real = axis_metrics(t, real[axis], ref, v, 1.0, y0=y0, steady_window=window)
+        m_sim = axis_metrics(t, sim[axis], ref, v, 1.0, y0=y0, steady_window=window)
+        d: dict[str, Any] = {"reference": ref, "start": y0}
+        for k in keys:
+            a, b = getattr(m_real, k), getattr(m_sim, k)
+            d[k] = {"real": a, "sim": b, "difference": a - b}
+        out[axis] = d
+    return out
+
+
+def _reference(log: Log, axis: str) -> float:
+    ref = log.columns.get(f"{axis}_ref")
+    if ref is None:
+        return math.nan
+    finite = ref[np.isfinite(ref)]
+    return float(finite[-1]) if finite.size else math.nan
+
+
+def compare_logs(
+    real: Log | str | Path,
+    sim: Log | str | Path,
+    *,
+    remove_lag: bool = False,
+    max_lag: float = MAX_LAG_S,
+    sim_time_offset: float = 0.0,
+    thresholds: Mapping[str, Any] | None = None,
+    label: str = "",
+) -> Comparison:
+    """Compare a real log with a simulated one.
+
+    Parameters
+    ----------
+    real, sim
+        The logs (or their CSV paths). ``real`` is the measurement, ``sim`` the prediction.
+    remove_lag
+        Shift the simulated log by the estimated lag before measuring the gap.
+    max_lag
+        Search range of the lag, +- seconds.
+    sim_time_offset
+        Seconds added to the simulated log's times first (a twin run starts at 0; a rig log
+        may start at its clock's time).
+    thresholds
+        Limits (see :data:`DEFAULT_THRESHOLDS`); the defaults if None.
+    label
+        A name for this comparison in the report ("open loop", ...).
+
+    Returns
+    -------
+    Comparison
+        Resampled signals, lag, per-channel gaps, step metrics and threshold checks.
+
+    Raises
+    ------
+    UserError
+        A log that cannot be read, or logs that do not overlap in time.
+    """
+    real_log = real if isinstance(real, Log) else read_log(real)
+    sim_log = sim if isinstance(sim, Log) else read_log(sim)
+    sim_t = sim_log.t + sim_time_offset
+    grid = _grid(real_log, sim_t, sim_log)
+    dt = float(grid[1] - grid[0])
+
+    def on_grid(log: Log, t: np.ndarray, times: np.ndarray) -> dict[str, np.ndarray]:
+        return {c: np.interp(times, t, log[c]) for c in CHANNELS}
+
+    r = on_grid(real_log, real_log.t, grid)
+    s = on_grid(sim_log, sim_t, grid)
+    lag = estimate_lag([r[c] for c in ANGLE_CHANNELS], [s[c] for c in ANGLE_CHANNELS], dt, max_lag)
+    per_channel_lag = {c: estimate_lag([r[c]], [s[c]], dt, max_lag).lag for c in CHANNELS}
+    if remove_lag and lag.lag != 0.0:
+        sim_t = sim_t + lag.lag
+        grid = _grid(real_log, sim_t, sim_log)
+        r = on_grid(real_log, real_log.t, grid)
+        s = on_grid(sim_log, sim_t, grid)
+    gaps = {}
+    for c in CHANNELS:
+        e = r[c] - s[c]
+        gaps[c] = ChannelGap(
+            rmse=float(np.sqrt(np.mean(e * e))),
+            max_error=float(np.max(np.abs(e))),
+            fit_percent=fit_percent(r[c], s[c]),
+            lag=per_channel_lag[c],
+        )
+    refs = {a: _reference(real_log, a) for a in ANGLE_CHANNELS}
+    comp = Comparison(
+        real_path=real_log.path,
+        sim_path=sim_log.path,
+        t=grid,
+        real=r,
+        sim=s,
+        lag=lag,
+        lag_removed=remove_lag,
+        channels=gaps,
+        steps=_step_metrics(grid, r, s, refs),
+        metadata={"real": real_log.metadata, "sim": sim_log.metadata},
+        label=label,
+    )
+    comp.checks = check_thresholds(comp, DEFAULT_THRESHOLDS if thresholds is None else thresholds)
+    return comp
+
+
+def check_thresholds(comp: Comparison, thresholds: Mapping[str, Any]) -> list[Check]:
+    """The checks of a comparison against limits (see :data:`DEFAULT_THRESHOLDS`)."""
+    checks: list[Check] = []
+    if "lag_s_max" in thresholds:
+        checks.append(Check("|lag| s", abs(comp.lag.lag), float(thresholds["lag_s_max"]), "max"))
+    for channel in CHANNELS:
+        limits = thresholds.get(channel, {})
+        gap = comp.channels[channel]
+        scale = math.degrees(1.0) if channel in ANGLE_CHANNELS else 1.0
+        for key, limit in limits.items():
+            if key == "fit_percent_min":
+                value, kind = gap.fit_percent, "min"
+            elif key.startswith("rmse"):
+                value, kind = gap.rmse * scale, "max"
+            else:
+                value, kind = gap.max_error * scale, "max"
+            checks.append(Check(f"{channel} {key}", value, float(limit), kind))
+    return checks
+
+
+def load_thresholds(path: str | Path | None) -> dict[str, Any]:
+    """Thresholds from a TOML file, on top of :data:`DEFAULT_THRESHOLDS`.
+
+    The file holds ``lag_s_max = 0.05`` at the top and one table per channel, e.g.::
+
+        lag_s_max = 0.02
+        [pitch]
+        fit_percent_min = 90.0
+        rmse_deg_max = 1.5
+        [v_pitch]
+        rmse_v_max = 2.0
+
+    Keys per channel: ``fit_percent_min``, ``rmse_deg_max``/``max_error_deg_max`` (angles,
+    degrees) and ``rmse_v_max``/``max_error_v_max`` (voltages, volts). A table replaces the
+    default limits of its channel.
+
+    Raises
+    ------
+    UserError
+        A missing file, invalid TOML, an unknown key or a value that is not a number.
+    """
+    out: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in
+                           DEFAULT_THRESHOLDS.items()}  # fmt: skip
+    if path is None:
+        return out
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise UserError(f"{path}: thresholds file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: not valid TOML ({exc})") from None
+
+    def number(where: str, value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise UserError(f"{path}: {where} must be a number, got {value!r}")
+        return float(value)
+
+    for key, value in doc.items():
+        if key == "lag_s_max":
+            out[key] = number(key, value)
+        elif key in _CHANNEL_KEYS and isinstance(value, dict):
+            table = {}
+            for k, v in value.items():
+                if k not in _CHANNEL_KEYS[key]:
+                    raise UserError(
+                        f"{path}: unknown key {key}.{k}; [{key}] takes "
+                        + ", ".join(_CHANNEL_KEYS[key])
+                    )
+                table[k] = number(f"{key}.{k}", v)
+            out[key] = table
+        else:
+            raise UserError(
+                f"{path}: unknown key {key!r}; expected lag_s_max or a table "
+                + ", ".join(f"[{c}]" for c in CHANNELS)
+            )
+    return out
+
+
+# -- counterparts ------------------------------------------------------------------------
+def _scenario_from(meta: Mapping[str, Any], where: str) -> Any:
+    from twin.disturbance import PiecewiseConstant
+    from twin.experiments import Scenario
+
+    exp = meta.get("experiment")
+    if not isinstance(exp, dict):
+        raise UserError(f"{where}: the sidecar has no 'experiment' entry")
+    try:
+        dist = exp.get("disturbance")
+        disturbance = None
+        if dist:
+            disturbance = PiecewiseConstant(
+                tuple(dist["times"]),
+                tuple(zip(dist["tau_pitch"], dist["tau_yaw"], strict=True)),
+            )
+        return Scenario(
+            name=str(exp.get("name", "rig")),
+            pitch_ref=float(exp["pitch_ref"]),
+            yaw_ref=float(exp["yaw_ref"]),
+            duration=float(exp["duration"]),
+            pitch0=None if exp.get("pitch0") is None else float(exp["pitch0"]),
+            yaw0=float(exp.get("yaw0", 0.0)),
+            disturbance=disturbance,
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise UserError(f"{where}: sidecar 'experiment' entry is incomplete ({exc})") from None
+
+
+def _gains_from(meta: Mapping[str, Any], where: str) -> tuple[Any, dict[str, Any]]:
+    from controllers import HeliGains
+
+    ctl = meta.get("controller")
+    if not isinstance(ctl, dict) or "gains" not in ctl:
+        raise UserError(f"{where}: the sidecar has no 'controller' entry with gains")
+    try:
+        gains = HeliGains(*[float(k) for k in ctl["gains"]])
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"{where}: sidecar controller.gains must be six numbers ({exc})") from None
+    return gains, dict(ctl.get("options") or {})
+
+
+def counterparts(
+    real_log: Log | str | Path,
+    rig: Rig,
+    out_dir: str | Path,
+    *,
+    progress: Callable[[float], None] | None = None,
+) -> dict[str, Path]:
+    """Run the twin's counterparts of a rig log; return their log paths by kind.
+
+    - ``"closed_loop"``: the same experiment (reference, initial pose, duration), controller
+      gains and options, from the sidecar's ``experiment`` and ``controller`` entries, run
+      in the twin (:func:`twin.experiments.run_experiment`), into ``out_dir/closed_loop``.
+      Left out when the sidecar does not describe a closed-loop experiment.
+    - ``"open_loop"``: the voltages the rig received, replayed through the twin from the
+      recorded initial pose (:func:`twin.replay.replay`), ``out_dir/open_loop.csv``. It
+      separates model error from controller behaviour.
+
+    Parameters
+    ----------
+    real_log
+        The rig's log (or its path).
+    rig
+        The twin's rig.
+    out_dir
+        Folder for the counterparts' logs (created).
+    progress
+        Called with the fraction done.
+    """
+    from twin.experiments import run_experiment
+    from twin.replay import ReplayInput, replay
+
+    log = real_log if isinstance(real_log, Log) else read_log(real_log)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths: dict[str, Path] = {}
+    meta = log.metadata
+    closed = isinstance(meta.get("experiment"), dict) and isinstance(meta.get("controller"), dict)
+
+    def part(lo: float, hi: float) -> Callable[[float], None] | None:
+        if progress is None:
+            return None
+        return lambda f: progress(lo + (hi - lo) * f)
+
+    if closed:
+        where = str(log.path)
+        scenario = _scenario_from(meta, where)
+        gains, options = _gains_from(meta, where)
+        result = run_experiment(
+            scenario, out / "closed_loop", rig, gains, options, figures=False,
+            progress=part(0.0, 0.5),
+        )  # fmt: skip
+        paths["closed_loop"] = result.log
+    p = rig.params
+    pitch0 = float(np.clip(log["pitch"][0], p.pitch_min, p.pitch_max))
+    inp = ReplayInput(
+        t=log.t,
+        v_pitch=log["v_pitch"],
+        v_yaw=log["v_yaw"],
+        pitch0=pitch0,
+        yaw0=float(log["yaw"][0]),
+        source=str(log.path),
+    )
+    res = replay(inp, out / "open_loop.csv", rig, progress=part(0.5 if closed else 0.0, 1.0))
+    paths["open_loop"] = res.out
+    return paths

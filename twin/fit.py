@@ -1,0 +1,733 @@
+"""System identification: fit rig parameters to logs with ``mujoco.sysid``.
+
+The logged voltages are replayed through the twin in chunks (default 3 s), each chunk
+starting from the logged state: the angles and rates at the chunk's start come from a local
+quadratic fit of the measured angles (+-25 ms), so that a drifting yaw or an error early in
+the log does not spoil the whole fit. ``mujoco.sysid`` does the rest: the parameters are a
+:class:`mujoco.sysid.ParameterDict`, the residual is its :func:`model_residual` over all
+chunks at once (one batched, multi-threaded ``mujoco.rollout`` per candidate, so the finite
+difference Jacobian of n parameters costs n + 1 batched rollouts), the optimiser is
+:func:`mujoco.sysid.optimize` (MuJoCo's bounded Levenberg-Marquardt), the confidence
+intervals come from :func:`mujoco.sysid.calculate_intervals` and the HTML report from
+:func:`mujoco.sysid.default_report`.
+
+The residual is ``(measured - predicted) / s`` per angle, sample by sample, with ``s`` the
+spread of that angle about its chunk means over all chunks (the denominator of MATLAB's fit
+percent), so the cost weighs pitch and yaw by how well each is fitted.
+
+What ``mujoco.sysid`` cannot express directly, and how it is handled:
+
+- **Input delay.** MuJoCo's actuator delay keeps a history buffer in the state, whose size
+  depends on the delay, so a chunk's initial state would need the voltages from before the
+  chunk and the state size would change with the parameter. Instead the fit model has no
+  actuator delay and a custom rollout (sysid's ``custom_rollout`` hook) shifts the logged
+  voltages by the candidate delay, interpolating linearly between control periods so the
+  residual is continuous in the delay; the voltages before a chunk come from the log (0 V
+  before the log starts, as in the twin). The check ``tests/twin/test_fit.py`` confirms that
+  a shift by a whole number of physics steps is exactly MuJoCo's delay. MuJoCo holds a
+  delayed control on physics steps (an effective delay of ``ceil(d / timestep)`` steps), so
+  the fitted delay is written to the config rounded to the nearest physics step, and the
+  fitted value is reported beside it.
+- **Motor lag.** The first-order filter state at a chunk's start is computed from the
+  (shifted) voltages before the chunk with the candidate time constant, in the same custom
+  rollout; with ``motor_lag`` fitted its lower bound is 0.1 ms so that the model keeps its
+  filter state (MuJoCo removes it at 0).
+
+Parameters that can be fitted: :data:`FITTABLE`. Their product with one another is not
+always identifiable from one log (all torques and inertias scaled together give the same
+motion); fit subsets, e.g. damping and thrust constants with the inertias known.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from mujoco import rollout as mj_rollout
+from mujoco import sysid
+from scipy.signal import lfilter
+
+from twin.compare import fit_percent
+from twin.errors import UserError
+from twin.logs import Log, read_log
+from twin.rig import PARAMETERS, Rig, RigParams, load_rig, rig_to_toml
+
+__all__ = [
+    "FITTABLE",
+    "Chunk",
+    "FitResult",
+    "fit_rig",
+    "make_chunks",
+    "parse_param_names",
+    "shift_voltages",
+    "write_fit_outputs",
+]
+
+CHUNK_S = 3.0  # default chunk length, seconds
+STATE_WINDOW_S = 0.025  # half-width of the local fit that first estimates a chunk's state, s
+STATE_WINDOW_FIT_S = 0.3  # s of each chunk whose angles refine its initial state
+MAX_DELAY_S = 0.05  # upper bound of a fitted input delay, s
+MIN_LAG_S = 1e-4  # lower bound of a fitted motor lag, s (keeps the filter state)
+
+# Fittable parameters: (lower, upper) bounds as functions of the starting value and the rig.
+_Bounds = Callable[[float, RigParams], tuple[float, float]]
+
+
+def _scaled(lo: float, hi: float) -> _Bounds:
+    return lambda v, p: (v * lo, v * hi)
+
+
+FITTABLE: dict[str, _Bounds] = {
+    "J_eq_p": lambda v, p: (v / 3.0, min(3.0 * v, 0.95 * p.J_eq_y)),
+    "J_eq_y": lambda v, p: (max(v / 3.0, 1.05 * p.J_eq_p), 3.0 * v),
+    "m_heli": _scaled(0.5, 2.0),
+    "l_cm": lambda v, p: (v - 0.5 * abs(v) - 0.01, v + 0.5 * abs(v) + 0.01),
+    "h_cm": lambda v, p: (v - 0.05, v + 0.05),
+    "B_p": lambda v, p: (0.0, 3.0 * v + 0.01),
+    "B_y": lambda v, p: (0.0, 3.0 * v + 0.01),
+    "K_pp": _scaled(1 / 3, 3.0),
+    "K_yy": _scaled(1 / 3, 3.0),
+    "K_py": lambda v, p: (0.0, 3.0 * v + 0.01),
+    "K_yp": lambda v, p: (0.0, 3.0 * v + 0.01),
+    "motor_lag": lambda v, p: (MIN_LAG_S, 0.2),
+    "input_delay": lambda v, p: (0.0, MAX_DELAY_S),
+}
+
+
+def parse_param_names(text: str | Sequence[str]) -> list[str]:
+    """Parameter names from ``"B_p,K_pp"`` (or a list), checked against :data:`FITTABLE`.
+
+    Raises
+    ------
+    UserError
+        An empty list, a duplicate, or a name that is not a fittable rig parameter.
+    """
+    names = [n.strip() for n in (text.split(",") if isinstance(text, str) else text)]
+    names = [n for n in names if n]
+    if not names:
+        raise UserError("--params: name at least one parameter, e.g. --params B_p,K_pp")
+    for n in names:
+        if n not in FITTABLE:
+            what = "is a rig parameter but cannot be fitted" if n in PARAMETERS else "is unknown"
+            raise UserError(f"--params: {n!r} {what}; fittable: " + ", ".join(FITTABLE))
+    if len(set(names)) != len(names):
+        raise UserError(f"--params: a parameter is named twice in {','.join(names)}")
+    return names
+
+
+# -- data ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Chunk:
+    """One window of a log, replayed from its logged state.
+
+    ``k0`` indexes the log's uniform samples; ``qpos``/``qvel`` are the estimated state at
+    ``k0`` (rad, rad/s) of the model's joints; ``measured`` holds samples ``k0+1 ..
+    k0+n-1`` of those joints' angles (what the rollout predicts after each control period).
+    """
+
+    log_index: int
+    k0: int
+    n: int
+    t0: float
+    qpos: np.ndarray
+    qvel: np.ndarray
+    measured: np.ndarray
+
+
+@dataclass
+class _Series:
+    """A log on a uniform grid at the control period: voltages (n, 2) and angles."""
+
+    path: Path
+    t: np.ndarray
+    volts: np.ndarray
+    angles: dict[str, np.ndarray]
+
+
+def _uniform(log: Log, p: RigParams) -> _Series:
+    dt = p.control_period
+    t = log.t
+    n = math.floor((float(t[-1]) - float(t[0])) / dt + 1e-9) + 1
+    grid = float(t[0]) + dt * np.arange(n)
+    idx = np.clip(np.searchsorted(t, grid + 1e-12, side="right") - 1, 0, len(t) - 1)
+    volts = np.column_stack(
+        [
+            np.clip(log["v_pitch"][idx], -p.v_pitch_max, p.v_pitch_max),
+            np.clip(log["v_yaw"][idx], -p.v_yaw_max, p.v_yaw_max),
+        ]
+    )
+    # Encoders count edges: a reading is the floor of the angle in counts, on average half a
+    # count low (twin/calibration.py). The fit compares with true angles, so add it back.
+    half = {
+        "pitch": p.pitch_sign * math.pi / p.pitch_cpr,
+        "yaw": p.yaw_sign * math.pi / p.yaw_cpr,
+    }
+    angles = {a: np.interp(grid, t, log[a]) + half[a] for a in ("pitch", "yaw")}
+    return _Series(log.path, grid, volts, angles)
+
+
+def _local_state(y: np.ndarray, k: int, h: int, dt: float) -> tuple[float, float]:
+    """Value and slope at sample k of a quadratic fitted to y[k-h .. k+h] (clipped)."""
+    lo, hi = max(0, k - h), min(len(y), k + h + 1)
+    x = (np.arange(lo, hi) - k) * dt
+    c = np.polyfit(x, y[lo:hi], 2)
+    return float(c[2]), float(c[1])
+
+
+def make_chunks(
+    series: Sequence[_Series], joints: Sequence[str], n: int, p: RigParams
+) -> list[Chunk]:
+    """Equal chunks of ``n`` samples from every log (the remainder of each log is dropped)."""
+    h = max(2, round(STATE_WINDOW_S / p.control_period))
+    chunks = []
+    for i, s in enumerate(series):
+        for k0 in range(0, len(s.t) - n + 1, n):
+            qpos, qvel = [], []
+            for j in joints:
+                q, v = _local_state(s.angles[j], k0, h, p.control_period)
+                if j == "pitch":
+                    q = min(max(q, p.pitch_min), p.pitch_max)
+                qpos.append(q)
+                qvel.append(v)
+            meas = np.column_stack([s.angles[j][k0 + 1 : k0 + n] for j in joints])
+            chunks.append(Chunk(i, k0, n, float(s.t[k0]), np.array(qpos), np.array(qvel), meas))
+    return chunks
+
+
+def shift_voltages(volts: np.ndarray, k0: int, n: int, delay_steps: float) -> np.ndarray:
+    """Voltages ``v(t_k - d)`` for samples k0..k0+n-1, ``d = delay_steps`` control periods.
+
+    Linear interpolation between samples (continuous in the delay); 0 V before the log. A
+    whole number of steps is exactly MuJoCo's actuator delay of that many physics steps.
+    """
+    s = max(0.0, float(delay_steps))
+    whole = math.floor(s)
+    frac = s - whole
+    k = np.arange(k0, k0 + n) - whole
+    padded = np.vstack([np.zeros((whole + 2, volts.shape[1])), volts])
+    a = padded[k + whole + 2]
+    b = padded[k + whole + 1]  # one sample earlier
+    return (1.0 - frac) * a + frac * b
+
+
+# -- the fit ---------------------------------------------------------------------------------
+@dataclass
+class FitResult:
+    """What a fit found, and what it needs to write its outputs."""
+
+    names: list[str]
+    initial: dict[str, float]
+    fitted: dict[str, float]
+    interval95: dict[str, float]
+    written: dict[str, float]
+    rig: Rig
+    start_rig: Rig
+    fit_percent_before: dict[str, float]
+    fit_percent_after: dict[str, float]
+    chunks: int
+    chunk_s: float
+    seconds: float
+    evaluations: int
+    logs: list[Path]
+    _sysid: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (``fit.json``)."""
+
+        def clean(d: Mapping[str, float]) -> dict[str, float | None]:
+            return {k: (float(v) if math.isfinite(v) else None) for k, v in d.items()}
+
+        return {
+            "logs": [str(p) for p in self.logs],
+            "parameters": {
+                n: {
+                    "unit": PARAMETERS[n].unit,
+                    "initial": self.initial[n],
+                    "fitted": self.fitted[n],
+                    "written": self.written[n],
+                    "ci95_half_width": clean(self.interval95)[n],
+                }
+                for n in self.names
+            },
+            "fit_percent_chunked": {
+                "before": clean(self.fit_percent_before),
+                "after": clean(self.fit_percent_after),
+            },
+            "chunks": self.chunks,
+            "chunk_s": self.chunk_s,
+            "seconds": self.seconds,
+            "residual_evaluations": self.evaluations,
+        }
+
+
+class _Problem:
+    """The residual pipeline of one fit: chunks, the model builder and the custom rollout."""
+
+    def __init__(self, series: list[_Series], start: Rig, names: list[str], chunk_s: float):
+        self.series = series
+        self.start = start
+        self.names = names
+        p = start.params
+        self.dt = p.control_period
+        self.substeps = p.substeps
+        self.fixed = p.as_dict()
+        self.fixed.pop("g")
+        self.fit_lag = "motor_lag" in names
+        if self.fit_lag and self.fixed["motor_lag"] < MIN_LAG_S:
+            self.fixed["motor_lag"] = 0.02  # a starting value inside the bounds
+        self.fixed_delay = float(self.fixed["input_delay"])
+        model = self._rig({}).model
+        self.joints = [j for j in ("pitch", "yaw") if _has_joint(model, j)]
+        shortest = min(len(s.t) for s in series)
+        self.n = min(max(2, round(chunk_s / self.dt)), shortest)
+        if self.n < round(0.2 / self.dt):
+            raise UserError(
+                f"{series[0].path}: logs must hold at least 0.2 s to fit, the shortest has "
+                f"{shortest} samples"
+            )
+        self.chunks = make_chunks(series, self.joints, self.n, p)
+        self.scale = self._scales()
+        self.qpos_cols = [1 + int(model.jnt_qposadr[model.joint(j).id]) for j in self.joints]
+        self.evaluations = 0
+
+    def _scales(self) -> np.ndarray:
+        """Spread of each angle about its chunk means, over all chunks (rad)."""
+        out = []
+        for c in range(len(self.joints)):
+            dev = np.concatenate(
+                [ch.measured[:, c] - ch.measured[:, c].mean() for ch in self.chunks]
+            )
+            out.append(max(float(np.sqrt(np.mean(dev * dev))), 1e-6))
+        return np.array(out)
+
+    # -- models
+    def _rig(self, values: Mapping[str, float]) -> Rig:
+        v = dict(self.fixed)
+        v.update(values)
+        v["input_delay"] = 0.0  # applied by shifting the voltages (see the module docstring)
+        return load_rig(None, **v)
+
+    def values_of(self, params: sysid.ParameterDict) -> dict[str, float]:
+        return {n: float(params[n].value[0]) for n in self.names}
+
+    def build_model(self, params: sysid.ParameterDict, spec: mujoco.MjSpec) -> mujoco.MjModel:
+        del spec  # the rig's MJCF is edited through load_rig, the one home of parameters
+        values = {k: v for k, v in self.values_of(params).items() if k != "input_delay"}
+        return self._rig(values).model
+
+    def delay_lag(self, values: Mapping[str, float]) -> tuple[float, float]:
+        delay = values.get("input_delay", self.fixed_delay)
+        lag = values.get("motor_lag", float(self.fixed["motor_lag"]))
+        return float(delay), float(lag)
+
+    # -- the chunks as sysid sees them
+    def initial_state(self, model: mujoco.MjModel, ch: Chunk, act: np.ndarray | None) -> np.ndarray:
+        qpos, qvel = np.zeros(model.nq), np.zeros(model.nv)
+        for c, j in enumerate(self.joints):  # qpos is in tree order: yaw before pitch
+            jid = model.joint(j).id
+            qpos[model.jnt_qposadr[jid]] = ch.qpos[c]
+            qvel[model.jnt_dofadr[jid]] = ch.qvel[c]
+        return sysid.create_initial_state(model, qpos, qvel, act if model.na else None)
+
+    def controls(self, ch: Chunk, delay: float, lag: float) -> tuple[np.ndarray, np.ndarray]:
+        """Shifted voltages of a chunk's n - 1 control periods, and the filter state at k0."""
+        volts = self.series[ch.log_index].volts
+        u = shift_voltages(volts, ch.k0, ch.n - 1, delay / self.dt)
+        act = np.zeros(2)
+        if lag > 0:
+            back = min(ch.k0, math.ceil(10 * lag / self.dt) + 1)
+            if back > 0:
+                hist = shift_voltages(volts, ch.k0 - back, back, delay / self.dt)
+                alpha = 1.0 - math.exp(-self.dt / lag)
+                # a[k+1] = a[k] + alpha (u[k] - a[k]), from a = u at the window start.
+                zi = (1.0 - alpha) * hist[0]
+                for c in range(2):
+                    y, _ = lfilter([alpha], [1.0, alpha - 1.0], hist[:, c], zi=[zi[c]])
+                    act[c] = y[-1]
+            else:
+                act = u[0].copy()
+        return u, act
+
+    def model_sequences(self, model: mujoco.MjModel) -> list[sysid.ModelSequences]:
+        delay, lag = self.delay_lag({})
+        by_log: dict[int, list[Chunk]] = {}
+        for ch in self.chunks:
+            by_log.setdefault(ch.log_index, []).append(ch)
+        spec = self._spec()
+        out = []
+        mapping = {
+            f"{j}_angle": (sysid.SignalType.MjSensor, np.array([c]))
+            for c, j in enumerate(self.joints)
+        }
+        for i, chunks in by_log.items():
+            names, states, controls, sensors = [], [], [], []
+            for ch in chunks:
+                u, act = self.controls(ch, delay, lag)
+                tt = np.arange(ch.n) * self.dt
+                names.append(f"t={ch.t0:.1f}s")
+                states.append(self.initial_state(model, ch, act))
+                controls.append(sysid.TimeSeries(tt[:-1], u))
+                sensors.append(sysid.TimeSeries(tt[1:], ch.measured, mapping))
+            out.append(
+                sysid.ModelSequences(
+                    self.series[i].path.stem, spec, names, states, controls, sensors,
+                    allow_missing_sensors=True,
+                )
+            )  # fmt: skip
+        return out
+
+    def _spec(self) -> mujoco.MjSpec:
+        # sysid keeps a spec per model group (it compiles it once to check the data's shapes).
+        # The rig's spec is built the way load_rig builds it.
+        from twin.rig import rig_spec
+
+        values = dict(self.fixed)
+        values["input_delay"] = 0.0
+        return rig_spec(values)
+
+    def custom_rollout(
+        self,
+        models: Sequence[mujoco.MjModel],
+        datas: Sequence[mujoco.MjData],
+        control_signal: Sequence[Any],
+        initial_states: Sequence[np.ndarray],
+        param_dicts: Sequence[sysid.ParameterDict],
+        rollout_signal_mapping: Any,
+        rollout_state_mapping: Any,
+        ctrl_mapping: Any,
+    ) -> Sequence[sysid.SystemTrajectory]:
+        """Roll out every (candidate, chunk) pair with shifted voltages, in one batch."""
+        del control_signal, initial_states
+        nc = len(self.chunks)
+        states, ctrls = [], []
+        for j, pd in enumerate(param_dicts):
+            delay, lag = self.delay_lag(self.values_of(pd))
+            model = models[j * nc]
+            for ch in self.chunks:
+                u, act = self.controls(ch, delay, lag)
+                states.append(self.initial_state(model, ch, act))
+                ctrls.append(np.repeat(u, self.substeps, axis=0) if self.substeps > 1 else u)
+        control = np.stack(ctrls)
+        init = np.stack(states)
+        self.evaluations += len(param_dicts)
+        state, sensordata = mj_rollout.rollout(list(models), list(datas), init, control)
+        times = np.tile(np.arange(control.shape[1]) * self.dt / self.substeps, (len(models), 1))
+        return [
+            sysid.SystemTrajectory(
+                model=models[b],
+                control=sysid.TimeSeries(times[b], control[b], ctrl_mapping),
+                sensordata=sysid.TimeSeries(state[b][:, 0], sensordata[b], rollout_signal_mapping),
+                initial_state=init[b],
+                state=sysid.TimeSeries(state[b][:, 0], state[b], rollout_state_mapping),
+            )
+            for b in range(len(models))
+        ]
+
+    def modify_residual(
+        self,
+        params: sysid.ParameterDict,
+        pred: Any,
+        measured: Any,
+        model: mujoco.MjModel,
+        return_pred_all: bool,
+        state: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, Any, Any]:
+        """(measured - predicted) / spread, per angle, at the control periods."""
+        del params, model, return_pred_all
+        # The state after each physics step (column 0 is time, then qpos): MuJoCo's
+        # sensordata after mj_step is computed before the integration, one step behind.
+        assert state is not None
+        data = state[self.substeps - 1 :: self.substeps][:, self.qpos_cols]
+        pred_ts = sysid.TimeSeries(measured.times, data, measured.signal_mapping)
+        res = (measured.data - data) / self.scale
+        return res, pred_ts, measured
+
+    def residual_fn(self, model_sequences: list[sysid.ModelSequences]) -> Callable[..., Any]:
+        """A residual in the shape sysid.optimize and default_report expect."""
+        trajs = [t for ms in model_sequences for t in ms.measured_rollout]
+        nc = len(trajs)
+
+        def fn(
+            x: np.ndarray, params: sysid.ParameterDict, return_pred_all: bool = False, **_: Any
+        ) -> tuple[list[np.ndarray], list[Any], list[Any]]:
+            res, preds, recs = sysid.model_residual(
+                x, params, lambda p: self.build_model(p, None),  # type: ignore[arg-type]
+                trajs, modify_residual=self.modify_residual,
+                custom_rollout=self.custom_rollout, n_threads=_threads(),
+                return_pred_all=return_pred_all, resample_true=False,
+            )  # fmt: skip
+            if np.ndim(x) > 1:
+                # model_residual puts one column per (candidate, chunk), candidate-major;
+                # optimize wants one column per candidate, chunks stacked as for a 1-D x.
+                n_fd = np.shape(x)[1]
+                res = res.T.reshape(n_fd, -1).T
+            return [res], [[p] for p in preds[:nc]], [[r] for r in recs[:nc]]
+
+        return fn
+
+    def refine_states(self, values: Mapping[str, float], iters: int = 3) -> None:
+        """Re-estimate every chunk's initial state for the given parameters (Gauss-Newton).
+
+        The angles and rates at a chunk's start are chosen to fit its first
+        :data:`STATE_WINDOW_FIT_S` of measured angles with the current model, in a batched
+        rollout of all chunks and their finite differences. Encoder quantisation (1.5 mrad
+        on pitch) makes rates from differences alone too coarse: a pitch-rate error of
+        0.05 rad/s costs more fit than a 30 % damping error.
+        """
+        model = self._rig({k: v for k, v in values.items() if k != "input_delay"}).model
+        delay, lag = self.delay_lag(values)
+        m = min(self.n - 1, round(STATE_WINDOW_FIT_S / self.dt))
+        nj = len(self.joints)
+        eps = np.array([1e-5] * nj + [1e-4] * nj)
+        ncol = 2 * nj + 1
+        datas = [mujoco.MjData(model) for _ in range(_threads())]
+        p = self.start.params
+        for _ in range(iters):
+            inits, ctrls = [], []
+            for ch in self.chunks:
+                u, act = self.controls(ch, delay, lag)
+                u = np.repeat(u[:m], self.substeps, axis=0)
+                z0 = np.concatenate([ch.qpos, ch.qvel])
+                for col in range(ncol):
+                    z = z0.copy()
+                    if col:
+                        z[col - 1] += eps[col - 1]
+                    probe = replace(ch, qpos=z[:nj], qvel=z[nj:])
+                    inits.append(self.initial_state(model, probe, act))
+                    ctrls.append(u)
+            nb = len(inits)
+            state, _ = mj_rollout.rollout([model] * nb, datas, np.stack(inits), np.stack(ctrls))
+            pred = state[:, self.substeps - 1 :: self.substeps][:, :, self.qpos_cols]
+            chunks = []
+            for i, ch in enumerate(self.chunks):
+                block = pred[i * ncol : (i + 1) * ncol]
+                r = ((ch.measured[:m] - block[0]) / self.scale).ravel()
+                jac = ((block[1:] - block[0]) / eps[:, None, None] / self.scale).reshape(
+                    ncol - 1, -1
+                )
+                dz = np.linalg.lstsq(jac.T, r, rcond=None)[0]
+                z = np.concatenate([ch.qpos, ch.qvel]) + dz
+                if "pitch" in self.joints:
+                    c = self.joints.index("pitch")
+                    z[c] = min(max(z[c], p.pitch_min), p.pitch_max)
+                chunks.append(replace(ch, qpos=z[:nj], qvel=z[nj:]))
+            self.chunks = chunks
+
+    def chunk_fit_percent(self, preds: Sequence[Any]) -> dict[str, float]:
+        """Fit percent per angle over all chunks (each chunk about its own mean)."""
+        out = {}
+        for c, j in enumerate(self.joints):
+            y = np.concatenate([ch.measured[:, c] - ch.measured[:, c].mean() for ch in self.chunks])
+            yh = np.concatenate(
+                [p[0].data[:, c] - ch.measured[:, c].mean() for p, ch in zip(preds, self.chunks,
+                                                                                strict=True)]
+            )  # fmt: skip
+            out[j] = fit_percent(y, yh)
+        return out
+
+
+def _has_joint(model: mujoco.MjModel, name: str) -> bool:
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) >= 0
+
+
+def _threads() -> int:
+    import os
+
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def _written(name: str, value: float, p: RigParams) -> float:
+    """The value that goes into the config (the input delay on whole physics steps)."""
+    if name == "input_delay":
+        return round(value / p.timestep) * p.timestep
+    return value
+
+
+def fit_rig(
+    logs: Sequence[Log | str | Path],
+    names: Sequence[str],
+    rig: Rig | None = None,
+    *,
+    chunk_s: float = CHUNK_S,
+    max_iters: int = 50,
+    rounds: int = 2,
+) -> FitResult:
+    """Fit rig parameters to logs.
+
+    Parameters
+    ----------
+    logs
+        One or more logs (or CSV paths) with ``t, pitch, yaw, v_pitch, v_yaw``.
+    names
+        Parameters to fit (see :data:`FITTABLE`); the others keep ``rig``'s values.
+    rig
+        The starting rig (its values are the initial guess); the reference if None. A
+        ``locked_axis = "yaw"`` rig fits pitch only.
+    chunk_s
+        Chunk length (s); each chunk is replayed from its logged state.
+    max_iters
+        Iterations of the optimiser per round.
+    rounds
+        Rounds of (chunk initial states, then parameters); the second corrects the states
+        that the starting parameters estimated.
+
+    Returns
+    -------
+    FitResult
+        Initial and fitted values, 95 % confidence half-widths, the fitted rig, and the fit
+        percent of the chunked prediction before and after.
+    """
+    start_time = time.perf_counter()
+    names = parse_param_names(list(names))
+    rig = rig if rig is not None else load_rig()
+    read = [lg if isinstance(lg, Log) else read_log(lg) for lg in logs]
+    if not read:
+        raise UserError("fit: name at least one log")
+    series = [_uniform(lg, rig.params) for lg in read]
+    prob = _Problem(series, rig, names, chunk_s)
+    base = prob._rig({})
+    start_values = {n: float(prob.fixed[n]) for n in names}
+    params = sysid.ParameterDict()
+    for n in names:
+        lo, hi = FITTABLE[n](start_values[n], rig.params)
+        v = min(max(start_values[n], lo), hi)
+        params.add(sysid.Parameter(n, nominal=v, min_value=lo, max_value=hi))
+    params.move_off_bounds()
+    initial = {n: float(params[n].value[0]) for n in names}
+    trace = io.StringIO()  # the optimiser's iteration log (kept for the report)
+    absl = logging.getLogger("absl")
+    level = absl.level
+    absl.setLevel(logging.ERROR)  # sysid warns that the logs have fewer sensors than the model
+    try:
+        seqs = prob.model_sequences(base.model)
+        residual_fn = prob.residual_fn(seqs)
+        # Alternate: chunk states for the current parameters, then the parameters (sysid).
+        prob.refine_states(initial)
+        _, preds0, _ = residual_fn(params.as_vector(), params, return_pred_all=True)
+        current = params
+        for _ in range(rounds):
+            current, opt_result = sysid.optimize(
+                current, residual_fn, optimizer="mujoco", verbose=False,
+                max_iters=max_iters, x_scale="jac", output=trace,
+            )  # fmt: skip
+            prob.refine_states(prob.values_of(current))
+        opt_params = current
+        res_star, preds1, _ = residual_fn(opt_params.as_vector(), opt_params, return_pred_all=True)
+        _, intervals = sysid.calculate_intervals(res_star, opt_result.jac)
+    finally:
+        absl.setLevel(level)
+    fitted = prob.values_of(opt_params)
+    written = {n: _written(n, v, rig.params) for n, v in fitted.items()}
+    values = dict(prob.fixed)
+    values.update(written)
+    values["name"] = f"{rig.params.name} (fitted)"
+    fitted_rig = load_rig(None, **values)
+    return FitResult(
+        names=names,
+        initial=initial,
+        fitted=fitted,
+        interval95={n: float(w) for n, w in zip(names, intervals, strict=True)},
+        written=written,
+        rig=fitted_rig,
+        start_rig=rig,
+        fit_percent_before=prob.chunk_fit_percent(preds0),
+        fit_percent_after=prob.chunk_fit_percent(preds1),
+        chunks=len(prob.chunks),
+        chunk_s=prob.n * prob.dt,
+        seconds=time.perf_counter() - start_time,
+        evaluations=prob.evaluations,
+        logs=[lg.path for lg in read],
+        _sysid={
+            "seqs": seqs,
+            "initial_params": params,
+            "opt_params": opt_params,
+            "opt_result": opt_result,
+            "residual_fn": residual_fn,
+            "build_model": prob.build_model,
+            "read": read,
+        },
+    )
+
+
+def write_fit_outputs(
+    result: FitResult, config: str | Path, report_dir: str | Path | None = None
+) -> dict[str, Path]:
+    """Write the fitted rig config, sysid's HTML report, the before/after comparison, fit.json.
+
+    Parameters
+    ----------
+    result
+        From :func:`fit_rig`.
+    config
+        The fitted rig config to write (TOML, :func:`twin.rig.rig_to_toml`).
+    report_dir
+        Folder for the reports; ``<config stem>_fit`` beside the config if None.
+
+    Returns
+    -------
+    dict
+        Paths by kind: ``config``, ``sysid_report``, ``comparison``, ``json``.
+    """
+    import json
+
+    from twin.compare import compare_logs
+    from twin.replay import ReplayInput, replay
+    from twin.report import write_report
+
+    config = Path(config)
+    out = Path(report_dir) if report_dir is not None else config.with_name(config.stem + "_fit")
+    out.mkdir(parents=True, exist_ok=True)
+    config.parent.mkdir(parents=True, exist_ok=True)
+    header = (
+        "# fitted by `helitwin fit` to " + ", ".join(str(p) for p in result.logs) + "\n"
+        "# parameters: " + ", ".join(f"{n} = {result.written[n]:.6g}" for n in result.names) + "\n"
+    )
+    config.write_text(header + rig_to_toml(result.rig.params))
+    paths = {"config": config}
+    s = result._sysid
+    absl = logging.getLogger("absl")
+    level = absl.level
+    absl.setLevel(logging.ERROR)
+    try:
+        sysid.default_report(
+            s["seqs"], s["initial_params"], s["opt_params"], s["residual_fn"], s["opt_result"],
+            title="helitwin fit (mujoco.sysid)", save_path=out,
+            build_model=s["build_model"], generate_videos=False,
+        )  # fmt: skip
+    finally:
+        absl.setLevel(level)
+    paths["sysid_report"] = out / "report.html"
+    sysid_html = out / "sysid_report.html"
+    paths["sysid_report"].replace(sysid_html)
+    paths["sysid_report"] = sysid_html
+    comps = []
+    for i, log in enumerate(s["read"]):
+        inp = ReplayInput(
+            t=log.t, v_pitch=log["v_pitch"], v_yaw=log["v_yaw"],
+            pitch0=float(np.clip(log["pitch"][0], result.rig.params.pitch_min,
+                                 result.rig.params.pitch_max)),
+            yaw0=float(log["yaw"][0]), source=str(log.path),
+        )  # fmt: skip
+        for label, rig in (("before fit", result.start_rig), ("after fit", result.rig)):
+            sim = replay(inp, out / f"replay_{i}_{label.replace(' ', '_')}.csv", rig)
+            comps.append(compare_logs(log, sim.out, label=f"{log.path.name}: {label}"))
+    rep = write_report(comps, out / "comparison", title="helitwin fit: log vs twin, open loop")
+    paths["comparison"] = rep["html"]
+    summary = result.as_dict()
+    summary["open_loop_fit_percent"] = {
+        c.label: {k: g.fit_percent for k, g in c.channels.items() if k in ("pitch", "yaw")}
+        for c in comps
+    }
+    summary["config"] = str(config)
+    paths["json"] = out / "fit.json"
+    text = json.dumps(summary, indent=2, default=lambda o: None)
+    paths["json"].write_text(text.replace("NaN", "null") + "\n")
+    return paths

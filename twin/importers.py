@@ -1,0 +1,377 @@
+"""Importers and exporters: QUARC/Simulink MAT logs and python-can logs to helitwin logs, and
+any helitwin log to MAT.
+
+- QUARC "To File" saves a 2-D array whose first row is time and whose other rows are the
+  block's signals (one variable per file; a model with several To File blocks writes several
+  files). Simulink's "Structure With Time" saves a struct with ``time`` and ``signals`` (each
+  with ``values``, one column per element). :func:`read_mat_log` reads both; rows are
+  numbered as in the array layout: row 0 is time, rows 1.. the signals in order (for a
+  structure, the columns of ``signals(1).values``, then ``signals(2).values``, ...).
+- The user says which row is which channel, in which unit: ``pitch=1:deg,yaw=2:deg,
+  v_pitch=3,v_yaw=4`` (:func:`parse_channel_map`) or a TOML file with a ``[map]`` table of
+  the same strings. A row may name its array, ``pitch=heli/1:deg``, when the files hold
+  several. Units: ``deg``, ``rad`` (the default for angles), ``counts`` (encoder counts since
+  power-up, converted with the rig's calibration), ``V`` (the only unit for voltages).
+- :func:`read_can_log` decodes a python-can log (``.asc``, ``.blf``, ``.csv``, anything
+  ``can.LogReader`` reads) with a DBC: ``Telemetry`` frames (``pitch_counts``,
+  ``yaw_counts``, ``tick``) give the samples, ``Command`` frames (``v_pitch``, ``v_yaw``) the
+  voltages held since the last command, clamped to the rig's limits as the rig does.
+- :func:`export_mat` writes a log as MAT v5 for MATLAB: one column vector per column, the
+  QUARC-style array ``data`` (time first) and the sidecar as JSON text.
+
+Importers return a :class:`twin.logs.Log`-shaped result written by :func:`write_imported`
+with a sidecar that says where the data came from.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from twin.calibration import EncoderCalibration
+from twin.errors import UserError
+from twin.logs import BASE_COLUMNS, Log, LogWriter, read_log
+from twin.rig import Rig
+
+__all__ = [
+    "CAN_NODE_SHIFT",
+    "ChannelSource",
+    "export_mat",
+    "parse_channel_map",
+    "read_can_log",
+    "read_mat_log",
+    "write_imported",
+]
+
+ANGLES = ("pitch", "yaw", "pitch_ref", "yaw_ref")
+VOLTS = ("v_pitch", "v_yaw")
+UNITS = ("deg", "rad", "counts", "V")
+# The 11-bit id is node_id << 5 | command_id (drivers/helitwin.dbc, ODrive CAN Simple).
+CAN_NODE_SHIFT = 5
+
+
+@dataclass(frozen=True)
+class ChannelSource:
+    """Where one log channel comes from in a MAT file: an array (or None), a row, a unit."""
+
+    variable: str | None
+    row: int
+    unit: str
+
+
+def parse_channel_map(text: str) -> dict[str, ChannelSource]:
+    """``"pitch=1:deg,yaw=heli/2:deg,v_pitch=3"`` or a TOML file's path -> channel sources.
+
+    Raises
+    ------
+    UserError
+        An unknown channel or unit, a row that is not a whole number >= 1, a missing
+        required channel (pitch, yaw, v_pitch, v_yaw), or a bad TOML file.
+    """
+    entries: list[tuple[str, str]]
+    path = Path(text)
+    if text.endswith(".toml"):
+        try:
+            doc = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise UserError(f"{path}: map file not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise UserError(f"{path}: not valid TOML ({exc})") from None
+        table = doc.get("map")
+        if not isinstance(table, dict):
+            raise UserError(f'{path}: expected a [map] table, e.g. pitch = "1:deg"')
+        entries = [(k, str(v)) for k, v in table.items()]
+        where = str(path)
+    else:
+        entries = []
+        for part in text.split(","):
+            if "=" not in part:
+                raise UserError(f"--map: {part!r} is not CHANNEL=ROW[:UNIT]")
+            k, v = part.split("=", 1)
+            entries.append((k.strip(), v.strip()))
+        where = "--map"
+    out: dict[str, ChannelSource] = {}
+    for channel, spec in entries:
+        if channel not in ANGLES + VOLTS:
+            raise UserError(
+                f"{where}: unknown channel {channel!r}; expected " + ", ".join(ANGLES + VOLTS)
+            )
+        ref, _, unit = spec.partition(":")
+        unit = unit.strip() or ("V" if channel in VOLTS else "rad")
+        if unit not in UNITS or (channel in VOLTS) != (unit == "V"):
+            allowed = "V" if channel in VOLTS else "deg, rad or counts"
+            raise UserError(f"{where}: {channel}: unit {unit!r}; expected {allowed}")
+        var, _, row = ref.rpartition("/")
+        try:
+            r = int(row)
+        except ValueError:
+            r = -1
+        if r < 1:
+            raise UserError(f"{where}: {channel}: row {row!r} must be a whole number >= 1")
+        out[channel] = ChannelSource(var or None, r, unit)
+    missing = [c for c in ("pitch", "yaw", "v_pitch", "v_yaw") if c not in out]
+    if missing:
+        raise UserError(f"{where}: missing channel(s) {', '.join(missing)}")
+    return out
+
+
+def _arrays_in(path: Path) -> dict[str, np.ndarray]:
+    """Every time-first 2-D array in a MAT file: To File arrays and timeseries structures."""
+    from scipy import io as sio
+
+    try:
+        doc = sio.loadmat(str(path), squeeze_me=False, struct_as_record=False)
+    except FileNotFoundError:
+        raise UserError(f"{path}: file not found") from None
+    except NotImplementedError:
+        raise UserError(
+            f"{path}: MAT v7.3 (HDF5) files need h5py, which helitwin does not install; "
+            "save with -v7 in MATLAB"
+        ) from None
+    except (ValueError, TypeError, OSError) as exc:
+        raise UserError(f"{path}: not a MAT file ({exc})") from None
+    out: dict[str, np.ndarray] = {}
+    for name, value in doc.items():
+        if name.startswith("__"):
+            continue
+        if isinstance(value, np.ndarray) and value.dtype.kind in "fiu" and value.ndim == 2:
+            if value.shape[0] >= 2 and value.shape[1] >= 2:
+                # QUARC: signals along rows, samples along columns; a longer-than-wide
+                # array was saved the other way round (time as the first column).
+                out[name] = (value.T if value.shape[0] > value.shape[1] else value).astype(float)
+        elif isinstance(value, np.ndarray) and value.dtype == object and value.size == 1:
+            s = value.flat[0]
+            if hasattr(s, "time") and hasattr(s, "signals"):
+                t = np.asarray(s.time, dtype=float).ravel()
+                rows = [t]
+                for sig in np.asarray(s.signals).ravel():
+                    vals = np.asarray(sig.values, dtype=float)
+                    vals = vals.reshape(len(t), -1)
+                    rows.extend(vals.T)
+                out[name] = np.vstack(rows)
+    return out
+
+
+def read_mat_log(
+    paths: Sequence[str | Path], channels: Mapping[str, ChannelSource], rig: Rig
+) -> dict[str, np.ndarray]:
+    """Columns of a log (SI units) from QUARC/Simulink MAT files.
+
+    Channels from different arrays are interpolated onto the time of the array that holds
+    ``pitch`` (linear for angles, the previous value for voltages), over their common span;
+    references missing from the map are NaN.
+
+    Raises
+    ------
+    UserError
+        A file that is not a MAT file, a named array that is not there, a row beyond the
+        array, or times that do not increase.
+    """
+    arrays: dict[str, tuple[Path, np.ndarray]] = {}
+    for p in map(Path, paths):
+        for name, arr in _arrays_in(p).items():
+            if name in arrays:
+                raise UserError(f"{p}: array {name!r} is also in {arrays[name][0]}")
+            arrays[name] = (p, arr)
+    files = ", ".join(str(p) for p in paths)
+    if not arrays:
+        raise UserError(f"{files}: no time-first 2-D array or timeseries structure found")
+
+    def array_of(channel: str, src: ChannelSource) -> tuple[Path, str, np.ndarray]:
+        if src.variable is None:
+            if len(arrays) > 1:
+                names = ", ".join(arrays)
+                raise UserError(
+                    f"{files}: several arrays ({names}); name one in the map, e.g. "
+                    f"{channel}={next(iter(arrays))}/{src.row}"
+                )
+            name = next(iter(arrays))
+        else:
+            name = src.variable
+            if name not in arrays:
+                raise UserError(
+                    f"{files}: no array {name!r} (for {channel}); the files hold "
+                    + ", ".join(arrays)
+                )
+        p, arr = arrays[name]
+        if src.row >= arr.shape[0]:
+            raise UserError(
+                f"{p}: {channel}: array {name!r} has rows 0..{arr.shape[0] - 1}, no row {src.row}"
+            )
+        return p, name, arr
+
+    p0, _, base = array_of("pitch", channels["pitch"])
+    t = base[0]
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise UserError(f"{p0}: time (row 0) does not increase at sample {k}")
+    cal = EncoderCalibration.from_params(rig.params)
+    cols: dict[str, np.ndarray] = {}
+    lo, hi = t[0], t[-1]
+    for channel, src in channels.items():
+        p, _, arr = array_of(channel, src)
+        lo, hi = max(lo, arr[0, 0]), min(hi, arr[0, -1])
+    keep = (t >= lo) & (t <= hi)
+    if keep.sum() < 2:
+        raise UserError(f"{files}: the mapped arrays do not overlap in time")
+    t = t[keep]
+    for channel, src in channels.items():
+        p, _, arr = array_of(channel, src)
+        at, av = arr[0], arr[src.row]
+        if channel in VOLTS:
+            idx = np.clip(np.searchsorted(at, t + 1e-12, side="right") - 1, 0, len(at) - 1)
+            v = av[idx]
+        else:
+            v = np.interp(t, at, av)
+        if src.unit == "deg":
+            v = np.radians(v)
+        elif src.unit == "counts":
+            if channel.startswith("pitch"):
+                v = cal.pitch_zero + cal.pitch_sign * v * cal.pitch_resolution
+            else:
+                v = cal.yaw_zero + cal.yaw_sign * v * cal.yaw_resolution
+        cols[channel] = np.asarray(v, dtype=float)
+    nan = np.full(len(t), math.nan)
+    return {"t": t, **{c: cols.get(c, nan) for c in BASE_COLUMNS[1:]}}
+
+
+def _unwrap(values: np.ndarray, bits: int) -> np.ndarray:
+    """Counts that wrap at ``bits`` bits, unwrapped (steps of less than half the range)."""
+    span = float(1 << bits)
+    d = np.diff(values)
+    d = (d + span / 2) % span - span / 2
+    return np.concatenate(([values[0]], values[0] + np.cumsum(d))) if len(values) else values
+
+
+def read_can_log(
+    path: str | Path, dbc: str | Path, rig: Rig, node_id: int | None = None
+) -> dict[str, np.ndarray]:
+    """Columns of a log (SI units) from a python-can log decoded with a DBC.
+
+    Parameters
+    ----------
+    path
+        The CAN log (``.asc``, ``.blf``, ``.csv``, ... as ``can.LogReader`` reads them).
+    dbc
+        The protocol's DBC (``drivers/helitwin.dbc``): messages ``Telemetry`` and
+        ``Command``.
+    rig
+        Its encoder calibration turns counts into radians; its limits clamp the voltages.
+    node_id
+        Keep this node's frames (id ``node_id << 5 | command``); None keeps all.
+
+    Returns
+    -------
+    dict
+        ``t`` from the rig clock (``tick``, unwrapped; s since the first sample), angles,
+        voltages (the last command before each sample, 0 V before the first), NaN refs.
+    """
+    import can
+    import cantools
+
+    path, dbc = Path(path), Path(dbc)
+    try:
+        db = cantools.database.load_file(str(dbc))
+    except FileNotFoundError:
+        raise UserError(f"{dbc}: DBC not found") from None
+    except Exception as exc:  # cantools raises many parse errors
+        raise UserError(f"{dbc}: not a valid DBC ({exc})") from None
+    try:
+        tele = db.get_message_by_name("Telemetry")
+        cmd = db.get_message_by_name("Command")
+    except KeyError as exc:
+        raise UserError(f"{dbc}: no message {exc} (expected Telemetry and Command)") from None
+    sig = {s.name: s for s in tele.signals}
+    for needed in ("pitch_counts", "yaw_counts", "tick"):
+        if needed not in sig:
+            raise UserError(f"{dbc}: Telemetry has no signal {needed!r}")
+    mask = (1 << CAN_NODE_SHIFT) - 1
+    samples: list[tuple[float, float, float]] = []
+    stamps: list[float] = []
+    volts: list[tuple[float, float]] = []
+    current = (0.0, 0.0)
+    if not path.exists():
+        raise UserError(f"{path}: file not found")
+    try:
+        for msg in can.LogReader(str(path)):
+            if msg.is_error_frame or msg.is_remote_frame:
+                continue
+            node, command = msg.arbitration_id >> CAN_NODE_SHIFT, msg.arbitration_id & mask
+            if node_id is not None and node != node_id:
+                continue
+            if command == cmd.frame_id:
+                s = cmd.decode(bytes(msg.data), decode_choices=False)
+                current = (float(s["v_pitch"]), float(s["v_yaw"]))
+            elif command == tele.frame_id:
+                s = tele.decode(bytes(msg.data), decode_choices=False)
+                samples.append((float(s["pitch_counts"]), float(s["yaw_counts"]), float(s["tick"])))
+                stamps.append(float(msg.timestamp))
+                volts.append(current)
+    except (ValueError, OSError, can.CanError) as exc:
+        raise UserError(f"{path}: cannot read CAN log ({exc})") from None
+    if len(samples) < 2:
+        raise UserError(f"{path}: fewer than two Telemetry frames of node {node_id}")
+    a = np.array(samples)
+    pc = _unwrap(a[:, 0], sig["pitch_counts"].length)
+    yc = _unwrap(a[:, 1], sig["yaw_counts"].length)
+    ticks = _unwrap(a[:, 2], sig["tick"].length)
+    # The tick's unit is in the DBC ("ms"); one tick is one control period.
+    tick_s = 1e-3 if (sig["tick"].unit or "ms") == "ms" else rig.params.control_period
+    t = (ticks - ticks[0]) * tick_s
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise UserError(f"{path}: Telemetry frame {k + 1}: rig clock tick does not increase")
+    cal = EncoderCalibration.from_params(rig.params)
+    p = rig.params
+    v = np.array(volts)
+    nan = np.full(len(t), math.nan)
+    return {
+        "t": t,
+        "pitch": cal.pitch_zero + cal.pitch_sign * pc * cal.pitch_resolution,
+        "yaw": cal.yaw_zero + cal.yaw_sign * yc * cal.yaw_resolution,
+        "pitch_ref": nan,
+        "yaw_ref": nan.copy(),
+        "v_pitch": np.clip(v[:, 0], -p.v_pitch_max, p.v_pitch_max),
+        "v_yaw": np.clip(v[:, 1], -p.v_yaw_max, p.v_yaw_max),
+    }
+
+
+def write_imported(
+    columns: Mapping[str, np.ndarray], out: str | Path, rig: Rig, origin: Mapping[str, Any]
+) -> Path:
+    """Write imported columns as a helitwin log with a sidecar saying where they came from."""
+    t = columns["t"]
+    rate = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else math.nan
+    meta = {"source": "import", "imported_from": dict(origin), "rig": rig.metadata(),
+            "sample_rate": rate}  # fmt: skip
+    with LogWriter(out, (), meta) as w:
+        w.extend(np.column_stack([columns[c] for c in BASE_COLUMNS]))
+    return Path(out)
+
+
+def export_mat(log: Log | str | Path, out: str | Path) -> Path:
+    """Write a log as a MAT v5 file for MATLAB.
+
+    Variables: one column vector per log column (same names), ``data`` (the QUARC layout:
+    row 0 time, then the other columns in order), ``columns`` (their names) and ``metadata``
+    (the sidecar as JSON text).
+    """
+    from scipy import io as sio
+
+    log = log if isinstance(log, Log) else read_log(log, nan_allowed=("pitch_ref", "yaw_ref"))
+    names = list(log.columns)
+    doc: dict[str, Any] = {n: log.columns[n].reshape(-1, 1) for n in names}
+    doc["data"] = np.vstack([log.columns[n] for n in names])
+    doc["columns"] = np.array(names, dtype=object)
+    doc["metadata"] = json.dumps(log.metadata)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sio.savemat(str(out), doc, do_compression=True)
+    return out
