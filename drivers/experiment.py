@@ -42,9 +42,16 @@ def run_on_rig(
     pacing: Pacing = "telemetry",
     stale_after_s: float = STALE_AFTER_S,
     figures: bool = True,
+    compare: bool = True,
     progress: Callable[[float], None] | None = None,
 ) -> RunResult:
     """Run ``scenario`` on a rig; write ``log.csv`` (+ sidecar), ``metrics.json``, figures.
+
+    With ``compare`` (the default) the run also gets its twin counterparts, without being
+    asked: the same experiment in the twin (closed loop) and the voltages the rig received
+    replayed open loop from its initial pose, compared with the rig's log in
+    ``out_dir/compare/report.html`` (:func:`twin.compare.compare_with_counterparts`); the
+    verdicts are in ``result.metrics["comparison"]``.
 
     Raises
     ------
@@ -96,6 +103,14 @@ def run_on_rig(
         stale_after_s=stale_after_s,
     )
     metrics = run_metrics(log_path, rig.params, scenario)
+    if compare:
+        from twin.compare import compare_with_counterparts
+
+        comps, paths = compare_with_counterparts(log_path, rig, out / "compare")
+        metrics["comparison"] = {
+            "report": str(paths["html"]),
+            **{c.label: {"passed": c.passed, "lag_s": c.lag.lag} for c in comps},
+        }
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     result = RunResult(log=log_path, metrics=metrics)
     if figures:

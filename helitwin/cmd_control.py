@@ -186,6 +186,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         _print_metrics(result.metrics)
         figures = ", ".join(str(f) for f in result.figures)
         print(f"wrote {result.log} (+ .json), {out / 'metrics.json'}, {figures}")
+        comparison = result.metrics.get("comparison")
+        if comparison:
+            verdicts = ", ".join(
+                f"{k} {'pass' if v['passed'] else 'FAIL'} (lag {1e3 * v['lag_s']:+.1f} ms)"
+                for k, v in comparison.items()
+                if isinstance(v, dict)
+            )
+            print(f"twin counterparts: {verdicts}; report {comparison['report']}")
     return 0
 
 

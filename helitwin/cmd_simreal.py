@@ -24,34 +24,26 @@ def _print_json(obj: Any) -> None:
 # -- compare -------------------------------------------------------------------------------
 def cmd_compare(args: argparse.Namespace) -> int:
     from helitwin.cli import Progress, load_rig_arg
-    from twin.compare import compare_logs, counterparts, load_thresholds
+    from twin.compare import compare_logs, compare_with_counterparts, load_thresholds
     from twin.logs import read_log
     from twin.report import write_report
 
     thresholds = load_thresholds(args.thresholds)
     real = read_log(args.real)
     out = Path(args.out or Path(args.real).with_name(Path(args.real).stem + "_compare"))
-    comps = []
     if args.sim:
-        comps.append(
+        comps = [
             compare_logs(real, args.sim, remove_lag=args.remove_lag, thresholds=thresholds,
                          label="real vs sim")
-        )  # fmt: skip
+        ]  # fmt: skip
+        paths = write_report(comps, out)
     else:
         progress = Progress("counterparts", enabled=not args.quiet)
-        parts = counterparts(real, load_rig_arg(args), out / "twin", progress=progress)
-        progress.done()
-        if "closed_loop" in parts:
-            comps.append(
-                compare_logs(real, parts["closed_loop"], remove_lag=args.remove_lag,
-                             sim_time_offset=float(real.t[0]), thresholds=thresholds,
-                             label="closed loop")
-            )  # fmt: skip
-        comps.append(
-            compare_logs(real, parts["open_loop"], remove_lag=args.remove_lag,
-                         thresholds=thresholds, label="open loop")
+        comps, paths = compare_with_counterparts(
+            real, load_rig_arg(args), out, thresholds=thresholds, remove_lag=args.remove_lag,
+            progress=progress,
         )  # fmt: skip
-    paths = write_report(comps, out)
+        progress.done()
     passed = all(c.passed for c in comps)
     if args.json:
         _print_json({"passed": passed, "report": str(paths["html"]),

@@ -626,3 +626,39 @@ def counterparts(
     res = replay(inp, out / "open_loop.csv", rig, progress=part(0.5 if closed else 0.0, 1.0))
     paths["open_loop"] = res.out
     return paths
+
+
+def compare_with_counterparts(
+    real: Log | str | Path,
+    rig: Rig,
+    out_dir: str | Path,
+    *,
+    thresholds: Mapping[str, Any] | None = None,
+    remove_lag: bool = False,
+    progress: Callable[[float], None] | None = None,
+) -> tuple[list[Comparison], dict[str, Path]]:
+    """A rig log against both twin counterparts, with the report written to ``out_dir``.
+
+    Runs :func:`counterparts` into ``out_dir/twin``, compares the log with the closed-loop
+    counterpart (when the sidecar describes the experiment) and with the open-loop replay,
+    and writes ``report.html`` and ``comparison.json`` (:func:`twin.report.write_report`).
+    Returns the comparisons and the report's paths.
+    """
+    from twin.report import write_report
+
+    log = real if isinstance(real, Log) else read_log(real)
+    limits = dict(thresholds) if thresholds is not None else load_thresholds(None)
+    out = Path(out_dir)
+    parts = counterparts(log, rig, out / "twin", progress=progress)
+    comps = []
+    if "closed_loop" in parts:
+        comps.append(
+            compare_logs(log, parts["closed_loop"], remove_lag=remove_lag,
+                         sim_time_offset=float(log.t[0]), thresholds=limits,
+                         label="closed loop")
+        )  # fmt: skip
+    comps.append(
+        compare_logs(log, parts["open_loop"], remove_lag=remove_lag, thresholds=limits,
+                     label="open loop")
+    )  # fmt: skip
+    return comps, write_report(comps, out)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -70,6 +71,11 @@ def test_run_cli_on_the_serial_emulator(tmp_path, emulator, capsys):
     log = read_log(out / "log.csv")
     assert log.metadata["source"]["interface"] == "SerialRig"
     assert len(log) > 1000 and (out / "metrics.json").exists()
+    # The twin counterparts and the comparison come without being asked.
+    comparison = json.loads((out / "metrics.json").read_text())["comparison"]
+    assert {"closed loop", "open loop"} <= set(comparison)
+    assert (out / "compare" / "report.html").stat().st_size > 1000
+    assert (out / "compare" / "twin" / "closed_loop" / "log.csv").exists()
 
 
 def test_run_cli_reports_a_lost_link_in_one_line(tmp_path, emulator, capsys):
