@@ -151,25 +151,111 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 # -- bench ---------------------------------------------------------------------------------
-def cmd_bench(args: argparse.Namespace) -> int:
-    from twin.bench import run_benchmarks
+BENCHES = ("replay", "closed_loop", "batch", "dask", "compare", "fit", "loops")
+QUICK = ("replay", "closed_loop", "batch", "compare")
 
-    report = run_benchmarks(duration=args.duration, repeats=args.repeats)
+
+def _benchmarks(names: Sequence[str], duration: float, repeats: int) -> list[dict[str, Any]]:
+    from twin.bench import bench_closed_loop, bench_replay
+    from twin.rig import load_rig
+
+    rig = load_rig()
+    out: list[dict[str, Any]] = []
+    progress = Progress("bench")
+    for i, name in enumerate(names):
+        progress(i / len(names))
+        if name == "replay":
+            out.append(bench_replay(rig, duration, repeats))
+        elif name == "closed_loop":
+            out.append(bench_closed_loop(rig, duration, repeats))
+        elif name == "batch":
+            from twin.bench_batch import bench_batch
+
+            out.append(bench_batch(rig, min(duration, 5.0), repeats))
+        elif name == "dask":
+            from twin.bench_batch import bench_dask
+
+            out.append(bench_dask(rig, duration, 1))
+        elif name == "compare":
+            from twin.bench_simreal import bench_compare
+
+            out.append(bench_compare(30.0, repeats))
+        elif name == "fit":
+            from twin.bench_simreal import bench_fit
+
+            out.append(bench_fit(30.0, 1))
+        elif name == "loops":
+            from drivers.bench_loop import bench_loops
+
+            out.extend(bench_loops(rig, min(duration, 10.0)))
+    progress.done()
+    return out
+
+
+def _summary(r: dict[str, Any]) -> str:
+    """One line per benchmark: its main figures against its target."""
+    name = r["name"]
+    if "ratio" in r and "raw_mj_step_us" in r and "serial_us" not in r:
+        line = (
+            f"{r['per_control_step_us']:7.2f} us/control step, raw mj_step "
+            f"{r['raw_mj_step_us']:.2f} us: ratio {r['ratio']:.2f} (target <= {r['target_ratio']})"
+        )
+        if "loop_without_log_us" in r:
+            line += f"; without the log {r['loop_without_log_ratio']:.2f}"
+        return f"{name:<20} {line}"
+    if "thread_speedup" in r:
+        return (
+            f"{name:<20} {r['per_control_step_us']:.2f} us per simulated step vs serial "
+            f"{r['serial_us']:.2f} us: ratio {r['ratio']:.2f} (target <= {r['target_ratio']}); "
+            f"1 -> 2 threads {r['thread_speedup']:.2f}x (target >= {r['target_thread_speedup']})"
+        )
+    if "overhead" in r:
+        return (
+            f"{name:<20} {r.get('runs', '?')} runs: local {r['local_s']:.2f} s, Dask "
+            f"{r['dask_s']:.2f} s: overhead {100 * r['overhead']:+.0f} % (target < 15 %)"
+        )
+    if name.startswith("loop_"):
+        return (
+            f"{name:<20} period error p50 {r['period_error_p50_ms']:.3f} ms, p99 "
+            f"{r['period_error_p99_ms']:.3f} ms, p99.9 {r['period_error_p999_ms']:.3f} ms, "
+            f"{r['overruns']} overruns, {r['periods']}/{r['expected_periods']} periods"
+        )
+    if "target_s" in r:
+        return f"{name:<20} {r['seconds']:.1f} s (target < {r['target_s']} s)"
+    return f"{name:<20} {r['seconds']:.3f} s for {r.get('duration_s', '?')} s logs"
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    import mujoco
+
+    if args.only:
+        names = [n.strip() for n in args.only.split(",") if n.strip()]
+        unknown = [n for n in names if n not in BENCHES]
+        if unknown:
+            raise UserError(
+                f"--only: unknown benchmark(s) {', '.join(unknown)}; known: " + ", ".join(BENCHES)
+            )
+    else:
+        names = list(QUICK if args.quick else BENCHES)
+    results = _benchmarks(names, args.duration, args.repeats)
+    import resource
+
+    report = {
+        "mujoco": mujoco.__version__,
+        "duration_s": args.duration,
+        "repeats": args.repeats,
+        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "results": results,
+    }
     if args.json:
         _print_json(report)
     else:
-        print(f"mujoco {report['mujoco']}, {args.duration} s simulated, median of {args.repeats}")
-        for r in report["results"]:
-            print(
-                f"  {r['name']:<14} {r['per_control_step_us']:8.2f} us/control step   "
-                f"raw mj_step {r['raw_mj_step_us']:6.2f} us   ratio {r['ratio']:.2f} "
-                f"(target <= {r['target_ratio']})"
-            )
-            if "loop_without_log_us" in r:
-                print(
-                    f"  {'  without log':<14} {r['loop_without_log_us']:8.2f} us/control step"
-                    f"   ratio {r['loop_without_log_ratio']:.2f}"
-                )
+        print(
+            f"mujoco {report['mujoco']}; medians of {args.repeats}; ratios against a baseline "
+            "measured in the same run"
+        )
+        for r in results:
+            print("  " + _summary(r))
         print(f"  peak RSS {report['max_rss_mb']:.0f} MB")
     return 0
 
@@ -250,9 +336,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_montecarlo(sub, rig_flag)
 
-    p = add("bench", cmd_bench, "benchmarks: loop costs as ratios against raw mj_step")
+    p = add("bench", cmd_bench, "benchmarks: costs as ratios against baselines of the same run")
     p.add_argument("--duration", type=positive_float, default=10.0, help="simulated s per run")
     p.add_argument("--repeats", type=int, default=3, help="runs per figure (median)")
+    p.add_argument("--only", metavar="NAMES", help="comma-separated: " + ", ".join(BENCHES))
+    p.add_argument("--quick", action="store_true", help="only " + ", ".join(QUICK))
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     return parser
 

@@ -169,6 +169,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 pacing=args.pacing, progress=progress,
             )  # fmt: skip
     else:
+        from twin.rig import load_rig
+
         result = run_experiment(
             scenario,
             out,
@@ -178,6 +180,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             encoder_noise=args.noise,
             seed=args.seed,
             progress=progress,
+            controller_rig=load_rig(args.controller_rig) if args.controller_rig else None,
         )
     progress.done()
     if args.json:
@@ -446,6 +449,12 @@ def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
     )
     p.add_argument(
         "--rig-config", metavar="CONFIG", help="rig parameters (TOML) when --rig names a driver"
+    )
+    p.add_argument(
+        "--controller-rig",
+        metavar="CONFIG",
+        help="twin only: configure the controller from this rig (TOML) instead of the "
+        "simulated one, e.g. the nominal rig while --rig is a perturbed one",
     )
     p.add_argument(
         "--pacing",

@@ -7,7 +7,6 @@ MuJoCo's own loop (``mujoco.rollout`` over the same control sequence, no Python 
 
 from __future__ import annotations
 
-import resource
 import statistics
 import tempfile
 import time
@@ -20,7 +19,7 @@ import numpy as np
 from mujoco import rollout
 
 from twin.replay import ReplayInput, replay
-from twin.rig import Rig, load_rig
+from twin.rig import Rig
 from twin.sim import Twin
 
 __all__ = [
@@ -29,7 +28,6 @@ __all__ = [
     "bench_replay",
     "excitation",
     "raw_step_cost",
-    "run_benchmarks",
 ]
 
 Benchmark = Callable[[Rig, float, int], dict[str, Any]]
@@ -129,21 +127,4 @@ def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]
         "loop_without_log_us": loop * 1e6,
         "loop_without_log_ratio": loop / raw,
         "target_ratio": 2.5,
-    }
-
-
-def run_benchmarks(
-    extra: list[Benchmark] | None = None, duration: float = 10.0, repeats: int = 3
-) -> dict[str, Any]:
-    """Run every benchmark; return a JSON-ready report."""
-    rig = load_rig()
-    results = [bench_replay(rig, duration, repeats), bench_closed_loop(rig, duration, repeats)]
-    for bench in extra or []:
-        results.append(bench(rig, duration, repeats))
-    return {
-        "mujoco": mujoco.__version__,
-        "duration_s": duration,
-        "repeats": repeats,
-        "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "results": results,
     }

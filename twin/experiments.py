@@ -218,6 +218,7 @@ def run_experiment(
     seed: int = 0,
     figures: bool = True,
     progress: Callable[[float], None] | None = None,
+    controller_rig: Rig | None = None,
 ) -> RunResult:
     """Run a scenario in the twin; write ``log.csv`` (+ ``log.json``), figures, ``metrics.json``.
 
@@ -239,11 +240,16 @@ def run_experiment(
         Write the PNG figures.
     progress
         Called with the fraction done.
+    controller_rig
+        The rig whose numbers configure the controller (decoupling matrix, gravity bias,
+        limits), when it is not the simulated one: a controller designed for the nominal
+        rig running on a different real one, as in ``helitwin montecarlo``.
     """
     rig = rig if rig is not None else load_rig()
     gains = gains if gains is not None else PAPER_TABLE_GAINS
     options = dict(controller_options or {})
-    controller = make_controller(rig.params, gains, **options)
+    configured = controller_rig if controller_rig is not None else rig
+    controller = make_controller(configured.params, gains, **options)
     twin = Twin(rig, encoder_noise=encoder_noise, seed=seed)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -256,6 +262,7 @@ def run_experiment(
             "law": "Jacob & Khaneja general controller (PID for n = 2), shared/paper.tex",
             "gains": gains.as_list(),
             "options": {**options},
+            "configured_from": configured.source,
             "config": controller_metadata_config(controller.config),
         },
         "sample_rate": rig.params.control_rate,

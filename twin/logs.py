@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime as _dt
+import functools
 import json
 import math
 import platform
@@ -63,17 +64,22 @@ def sidecar_path(csv_path: str | Path) -> Path:
     return Path(csv_path).with_suffix(".json")
 
 
-def software_versions() -> dict[str, str]:
-    """Versions of Python and of the libraries a run depends on."""
+@functools.cache
+def _versions() -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
-    out = {"python": platform.python_version()}
+    out = [("python", platform.python_version())]
     for name in ("helitwin", "mujoco", "numpy", "scipy", "control", "python-can", "cantools"):
         try:
-            out[name] = version(name)
+            out.append((name, version(name)))
         except PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+            out.append((name, "not installed"))
+    return tuple(out)
+
+
+def software_versions() -> dict[str, str]:
+    """Versions of Python and of the libraries a run depends on (looked up once)."""
+    return dict(_versions())
 
 
 class LogWriter:

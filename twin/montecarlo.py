@@ -1005,9 +1005,9 @@ def replay_commands(
     cmd += [*flags, "--rig", str(toml_path), "--out", str(toml_path.with_suffix(""))]
     notes = []
     if s.controller == "nominal":
-        notes.append(
-            "helitwin run configures the controller from this rig, the study from the nominal one"
-        )
+        nominal = toml_path.with_name("nominal.toml")
+        nominal.write_text(rig_to_toml(result.nominal))
+        cmd += ["--controller-rig", str(nominal)]
     if any(any(v) for v in case.disturbance):
         notes.append("helitwin run has no random disturbance")
     if not complete:

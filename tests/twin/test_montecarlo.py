@@ -187,6 +187,27 @@ def test_matched_study_replays_exactly_with_helitwin_run(rig, tmp_path: Path) ->
             assert metrics[axis][k] == pytest.approx(worst["metrics"][axis][k], rel=1e-6)
 
 
+def test_nominal_study_replays_exactly_with_controller_rig(rig, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """helitwin run --controller-rig nominal.toml: the nominal controller on the drawn rig."""
+    from helitwin.cli import main
+
+    res = run_study(rig, _settings(n=3, controller="nominal", duration=4.0))
+    summary = write_report(res, tmp_path / "mc", worst=1, figures=False)
+    worst = summary["worst"][0]
+    assert worst["helitwin_run_exact"] is True
+    cmd = worst["helitwin_run"].split()
+    assert "--controller-rig" in cmd
+    assert main([*cmd[1:], "--quiet", "--json"]) == 0
+    metrics = json.loads((tmp_path / "mc" / "worst_1" / "metrics.json").read_text())
+    for axis in ("pitch", "yaw"):
+        for k in ("overshoot_percent", "settling_time", "peak_voltage", "rise_time"):
+            expected = worst["metrics"][axis][k]
+            if expected is None:  # not settled within the run, in both
+                assert metrics[axis][k] is None
+            else:
+                assert metrics[axis][k] == pytest.approx(expected, rel=1e-6)
+
+
 def test_nominal_controller_feels_the_thrust_error_and_matched_does_not(rig) -> None:  # type: ignore[no-untyped-def]
     # Only K_pp drawn: a matched controller's decoupling V = K^-1 T cancels it, so its runs are
     # the unperturbed rig's (to rounding); the nominal controller's torque is off by the error.
@@ -257,7 +278,8 @@ def test_cli_runs_a_study_and_names_bad_specs(
     argv = ["montecarlo", "--n", "2", "--duration", "6", "--out", str(out), "--quiet"]
     assert _cli(argv) == 0
     text = capsys.readouterr().out
-    assert "success" in text and "helitwin montecarlo --replay" in text
+    # The default study (nominal controller, no disturbance) replays exactly with helitwin run.
+    assert "success" in text and "replay: helitwin run paper" in text and "--controller-rig" in text
     assert json.loads((out / "summary.json").read_text())["n"] == 2
     assert _cli(["montecarlo", "--replay", str(out / "worst_1.json"), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)

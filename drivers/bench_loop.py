@@ -1,0 +1,94 @@
+"""Benchmark: timing of the 1 kHz loop on the twin paced to the wall clock, slcan and serial.
+
+Each run holds the paper's controller on the rig for ``duration`` seconds (the paper's
+experiment: rest pose to pitch 0, yaw 10 deg) and reads the host clock of every period from
+the log (``host_time``), so the figures are independent of the loop's own statistics:
+period error percentiles (|period - 1 ms|: p50, p99, p99.9), overruns (periods over 2 ms)
+and periods lost. The emulator runs in its own process, as a rig would be another machine.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers import PAPER_TABLE_GAINS
+from drivers.can_rig import CanRig
+from drivers.interface import RigInterface
+from drivers.loop import run_loop
+from drivers.serial_rig import SerialRig
+from drivers.twin_rig import TwinRig
+from twin.experiments import make_controller, paper_scenario
+from twin.logs import read_log
+from twin.rig import Rig
+from twin.sim import Twin
+
+__all__ = ["bench_loops"]
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _timing(log_path: Path, period: float, duration: float) -> dict[str, Any]:
+    log = read_log(log_path)
+    periods = np.diff(log["host_time"])
+    error = np.abs(periods - period) * 1e3
+    return {
+        "periods": len(log),
+        "expected_periods": round(duration / period),
+        "period_error_p50_ms": float(np.percentile(error, 50)),
+        "period_error_p99_ms": float(np.percentile(error, 99)),
+        "period_error_p999_ms": float(np.percentile(error, 99.9)),
+        "period_max_ms": float(periods.max() * 1e3),
+        "overruns": int(np.count_nonzero(periods > 2 * period)),
+        "status": log.metadata.get("status"),
+    }
+
+
+def _run(interface: RigInterface, rig: Rig, duration: float, out: Path) -> dict[str, Any]:
+    scenario = paper_scenario(duration)
+    controller = make_controller(rig.params, PAPER_TABLE_GAINS)
+    refs = (scenario.pitch_ref, scenario.yaw_ref)
+    with interface:
+        run_loop(interface, controller, lambda t: refs, duration, out, stale_after_s=0.2)
+    return _timing(out, rig.params.control_period, duration)
+
+
+def _emulated(transport: str, rig: Rig, duration: float, out: Path) -> dict[str, Any]:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "helitwin.cmd_emulate", "--transport", transport, "--watchdog",
+         "200"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+    )  # fmt: skip
+    try:
+        assert proc.stdout is not None
+        device = proc.stdout.readline().split()[1]
+        if transport == "slcan":
+            interface: RigInterface = CanRig(
+                rig.params, interface="slcan", channel=device, bitrate=1_000_000,
+                sleep_after_open=0,
+            )  # fmt: skip
+        else:
+            interface = SerialRig(device, rig.params)
+        return _run(interface, rig, duration, out)
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def bench_loops(rig: Rig, duration: float = 5.0) -> list[dict[str, Any]]:
+    """Loop timing on the twin paced to the wall clock, on slcan and on serial."""
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in ("twin_realtime", "slcan", "serial"):
+            out = Path(tmp) / f"{name}.csv"
+            if name == "twin_realtime":
+                timing = _run(TwinRig(Twin(rig), realtime=True), rig, duration, out)
+            else:
+                timing = _emulated(name, rig, duration, out)
+            results.append({"name": f"loop_{name}", "duration_s": duration, **timing})
+    return results
