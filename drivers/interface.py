@@ -270,6 +270,10 @@ class RigInterface(ABC):
                 sample = None
             if self._confirmed(sample, first_seq):
                 break
+            if sample is not None and sample.faults:
+                # Still latched: the first ClearFaults was lost (a port that was just opened
+                # drops bytes) or the watchdog tripped again while we waited; clear again.
+                self._send(ClearFaults())
             if time.monotonic() > deadline:
                 seen = (
                     "no telemetry"

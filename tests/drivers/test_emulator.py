@@ -99,9 +99,11 @@ def test_host_silence_trips_the_rig_watchdog(emulator, transport):
 @pytest.mark.hardware
 @pytest.mark.skipif("HELITWIN_RIG" not in os.environ, reason="set HELITWIN_RIG to a rig URL")
 def test_physical_rig_enables_and_idles():
-    """HELITWIN_RIG=slcan:/dev/ttyACM0 or serial:/dev/ttyACM0: enable, 0 V, disable."""
-    kind, _, device = os.environ["HELITWIN_RIG"].partition(":")
-    with make_rig(kind, device) as rig:
+    """HELITWIN_RIG=can:slcan:/dev/ttyACM0 or serial:/dev/ttyACM0 (the --rig syntax)."""
+    from drivers.factory import open_rig, parse_spec
+    from twin.rig import load_rig
+
+    with open_rig(parse_spec(os.environ["HELITWIN_RIG"]), load_rig()) as rig:
         rig.activate()
         for _ in range(100):
             s = rig.read(0.05)

@@ -96,3 +96,28 @@ def test_unwrapper_recovers_a_16_bit_counter(steps):
         value += step
         raw = ((value + 32768) % 65536) - 32768  # int16 on the wire
         assert unwrap(raw) == value
+
+
+def test_activate_clears_again_when_the_first_clear_faults_is_lost():
+    """A port that was just opened may drop the first frame: activate() must not give up."""
+    from drivers.messages import ClearFaults
+
+    class LossyRig(TwinRig):
+        drop_next_clear = False
+
+        def _send(self, message):  # type: ignore[no-untyped-def]
+            if isinstance(message, ClearFaults) and self.drop_next_clear:
+                self.drop_next_clear = False  # this ClearFaults never reaches the rig
+                return
+            super()._send(message)
+
+    with LossyRig() as rig:
+        rig.activate()
+        for _ in range(60):  # trip the watchdog: the fault is latched
+            rig.read()
+        rig.deactivate()
+        rig.drop_next_clear = True
+        rig.activate()
+        assert not rig.drop_next_clear  # the first ClearFaults was indeed lost
+        sample = rig.read()
+        assert sample.enabled and sample.faults == 0
