@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -77,8 +78,9 @@ def cmd_rig(args: argparse.Namespace) -> int:
         print(f"rig {p.name}  ({rig.source})")
         for key, param in PARAMETERS.items():
             value = getattr(p, key)
+            text = f"{value:.12g}" if isinstance(value, float) else str(value)
             unit = f" {param.unit}" if param.unit else ""
-            print(f"  {param.section + '.' + key:<24} {value!s:<22}{unit:<14} {param.doc}")
+            print(f"  {param.section + '.' + key:<24} {text:<22}{unit:<14} {param.doc}")
         print(
             f"  derived: pitch inertia J_eq_p + m l^2 = {p.pitch_inertia:.6f} kg m^2, "
             f"yaw inertia J_eq_y + m l^2 = {p.yaw_inertia:.6f} kg m^2, m g l = "
@@ -287,6 +289,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Digital twin of the Quanser 2 DOF Helicopter (MuJoCo), the Jacob & "
         "Khaneja controller, and drivers for the real rig.",
     )
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="show warnings from the libraries (e.g. a rig link failing during shutdown)",
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def add(name: str, handler: Handler, help_text: str) -> argparse.ArgumentParser:
@@ -349,6 +357,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``helitwin`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    # A user error is one line: library warnings (a link that is already gone failing again
+    # while the rig is shut down) are shown only with --verbose.
+    logging.basicConfig(
+        level=logging.WARNING if args.verbose else logging.ERROR,
+        format="helitwin: %(levelname)s: %(message)s",
+    )
     try:
         return int(args.handler(args))
     except UserError as exc:

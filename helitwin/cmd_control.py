@@ -401,9 +401,10 @@ def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
 
     p = sub.add_parser(
         "run",
-        help="run an experiment in the twin: paper, step or disturbance",
-        description="Run a closed-loop experiment in the twin; write log, "
-        "sidecar, figures and metrics.json.",
+        help="run an experiment (paper, step, disturbance) in the twin or on a rig",
+        description="Run a closed-loop experiment in the twin or, with --rig, on a physical "
+        "rig; write log, sidecar, figures and metrics.json (on a rig also the twin "
+        "counterparts and their comparison).",
     )
     p.set_defaults(handler=cmd_run)
     p.add_argument("scenario", choices=["paper", "step", "disturbance"])

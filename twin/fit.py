@@ -76,6 +76,8 @@ STATE_WINDOW_S = 0.025  # half-width of the local fit that first estimates a chu
 STATE_WINDOW_FIT_S = 0.3  # s of each chunk whose angles refine its initial state
 MAX_DELAY_S = 0.05  # upper bound of a fitted input delay, s
 MIN_LAG_S = 1e-4  # lower bound of a fitted motor lag, s (keeps the filter state)
+LM_XTOL = 1e-6  # Levenberg-Marquardt stops at a step below this, relative to |x| (mujoco.minimize)
+NEAR_MIDDLE = (0.25, 0.75)  # fractions of a physics step where both neighbouring delays are tried
 
 # Fittable parameters: (lower, upper) bounds as functions of the starting value and the rig.
 _Bounds = Callable[[float, RigParams], tuple[float, float]]
@@ -202,20 +204,52 @@ def make_chunks(
     return chunks
 
 
-def shift_voltages(volts: np.ndarray, k0: int, n: int, delay_steps: float) -> np.ndarray:
-    """Voltages ``v(t_k - d)`` for samples k0..k0+n-1, ``d = delay_steps`` control periods.
+def shift_voltages(
+    volts: np.ndarray, k0: int, n: int, delay_steps: float, substeps: int = 1
+) -> np.ndarray:
+    """Voltages ``v(t - d)`` on the physics steps of control periods ``k0 .. k0+n-1``.
 
-    Linear interpolation between samples (continuous in the delay); 0 V before the log. A
-    whole number of steps is exactly MuJoCo's actuator delay of that many physics steps.
+    Parameters
+    ----------
+    volts
+        One row per control period (V), zero-order held over its ``substeps`` physics steps.
+    k0, n
+        First control period and number of control periods.
+    delay_steps
+        The delay ``d`` in physics steps (>= 0; negative is taken as 0).
+    substeps
+        Physics steps per control period.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n * substeps, volts.shape[1])`` voltages (V), one row per physics step; 0 V before
+        the log.
+
+    Notes
+    -----
+    The integrator holds a control over a physics step, so what a step feels of a delayed
+    signal is its mean over the step. For a zero-order-held signal delayed by ``w + f``
+    steps (whole ``w``, fraction ``f``) that mean is ``(1 - f) v[j - w] + f v[j - w - 1]``
+    with ``v`` sampled per physics step: linear interpolation on the physics-step grid is
+    the exact fractional shift of a held signal (not an approximation of a smooth one), and
+    it is continuous in the delay. A whole number of steps is exactly MuJoCo's actuator
+    delay of that many steps (``tests/twin/test_fit.py``).
     """
+    sub = int(substeps)
     s = max(0.0, float(delay_steps))
     whole = math.floor(s)
     frac = s - whole
-    k = np.arange(k0, k0 + n) - whole
-    padded = np.vstack([np.zeros((whole + 2, volts.shape[1])), volts])
-    a = padded[k + whole + 2]
-    b = padded[k + whole + 1]  # one sample earlier
-    return (1.0 - frac) * a + frac * b
+    src = np.arange(k0 * sub, (k0 + n) * sub) - whole  # physics step whose sample arrives
+    padded = np.vstack([np.zeros((1, volts.shape[1])), volts])
+
+    def sample(h: np.ndarray) -> np.ndarray:
+        return padded[np.where(h >= 0, h // sub + 1, 0)]
+
+    a = sample(src)
+    if frac == 0.0:
+        return a
+    return (1.0 - frac) * a + frac * sample(src - 1)
 
 
 # -- the fit ---------------------------------------------------------------------------------
@@ -237,6 +271,7 @@ class FitResult:
     seconds: float
     evaluations: int
     logs: list[Path]
+    continuous: dict[str, float] = field(default_factory=dict)
     _sysid: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def as_dict(self) -> dict[str, Any]:
@@ -269,7 +304,16 @@ class FitResult:
 
 
 class _Problem:
-    """The residual pipeline of one fit: chunks, the model builder and the custom rollout."""
+    """The residual pipeline of one fit: chunks, the model builder and the custom rollout.
+
+    The chunks' initial states are nuisance parameters fitted jointly with the rig's
+    (variable projection): :meth:`linearize_states` takes a Gauss-Newton step of every
+    chunk's state over the whole chunk and stores an orthonormal basis of the residual's
+    sensitivity to that state, and :meth:`residual_fn` removes that component from each
+    chunk's residual. The optimiser then sees the residual left after the states are
+    re-fitted (to first order) for every candidate, so a parameter cannot be pulled towards
+    the value the states were estimated with.
+    """
 
     def __init__(self, series: list[_Series], start: Rig, names: list[str], chunk_s: float):
         self.series = series
@@ -277,6 +321,7 @@ class _Problem:
         self.names = names
         p = start.params
         self.dt = p.control_period
+        self.ts = p.timestep
         self.substeps = p.substeps
         self.fixed = p.as_dict()
         self.fixed.pop("g")
@@ -296,6 +341,7 @@ class _Problem:
         self.chunks = make_chunks(series, self.joints, self.n, p)
         self.scale = self._scales()
         self.qpos_cols = [1 + int(model.jnt_qposadr[model.joint(j).id]) for j in self.joints]
+        self.bases: np.ndarray | None = None  # (chunks, residuals per chunk, 2 joints)
         self.evaluations = 0
 
     def _scales(self) -> np.ndarray:
@@ -338,16 +384,22 @@ class _Problem:
         return sysid.create_initial_state(model, qpos, qvel, act if model.na else None)
 
     def controls(self, ch: Chunk, delay: float, lag: float) -> tuple[np.ndarray, np.ndarray]:
-        """Shifted voltages of a chunk's n - 1 control periods, and the filter state at k0."""
+        """Shifted voltages of a chunk's physics steps, and the motor filter state at k0.
+
+        Returns ``(n - 1) * substeps`` rows of voltages (V) for the chunk's ``n - 1`` control
+        periods, and the two filter states (V).
+        """
         volts = self.series[ch.log_index].volts
-        u = shift_voltages(volts, ch.k0, ch.n - 1, delay / self.dt)
+        steps = delay / self.ts
+        u = shift_voltages(volts, ch.k0, ch.n - 1, steps, self.substeps)
         act = np.zeros(2)
         if lag > 0:
             back = min(ch.k0, math.ceil(10 * lag / self.dt) + 1)
             if back > 0:
-                hist = shift_voltages(volts, ch.k0 - back, back, delay / self.dt)
-                alpha = 1.0 - math.exp(-self.dt / lag)
-                # a[k+1] = a[k] + alpha (u[k] - a[k]), from a = u at the window start.
+                hist = shift_voltages(volts, ch.k0 - back, back, steps, self.substeps)
+                # MuJoCo's exact filter per physics step: a[j+1] = a[j] + alpha (u[j] - a[j]),
+                # from a = u at the window start.
+                alpha = 1.0 - math.exp(-self.ts / lag)
                 zi = (1.0 - alpha) * hist[0]
                 for c in range(2):
                     y, _ = lfilter([alpha], [1.0, alpha - 1.0], hist[:, c], zi=[zi[c]])
@@ -374,7 +426,7 @@ class _Problem:
                 tt = np.arange(ch.n) * self.dt
                 names.append(f"t={ch.t0:.1f}s")
                 states.append(self.initial_state(model, ch, act))
-                controls.append(sysid.TimeSeries(tt[:-1], u))
+                controls.append(sysid.TimeSeries(np.arange(len(u)) * self.ts, u))
                 sensors.append(sysid.TimeSeries(tt[1:], ch.measured, mapping))
             out.append(
                 sysid.ModelSequences(
@@ -414,12 +466,12 @@ class _Problem:
             for ch in self.chunks:
                 u, act = self.controls(ch, delay, lag)
                 states.append(self.initial_state(model, ch, act))
-                ctrls.append(np.repeat(u, self.substeps, axis=0) if self.substeps > 1 else u)
+                ctrls.append(u)
         control = np.stack(ctrls)
         init = np.stack(states)
         self.evaluations += len(param_dicts)
         state, sensordata = mj_rollout.rollout(list(models), list(datas), init, control)
-        times = np.tile(np.arange(control.shape[1]) * self.dt / self.substeps, (len(models), 1))
+        times = np.tile(np.arange(control.shape[1]) * self.ts, (len(models), 1))
         return [
             sysid.SystemTrajectory(
                 model=models[b],
@@ -450,8 +502,21 @@ class _Problem:
         res = (measured.data - data) / self.scale
         return res, pred_ts, measured
 
+    def project(self, res: np.ndarray) -> np.ndarray:
+        """Remove from each chunk's residual what a change of its initial state explains.
+
+        ``res`` is one residual vector (chunks stacked, each ``(n - 1) * joints`` values in
+        sample-major order) or one column per candidate; returned in the same shape.
+        """
+        if self.bases is None:
+            return res
+        nc = len(self.chunks)
+        r = res.reshape(nc, self.bases.shape[1], -1)
+        r = r - np.einsum("cik,ckf->cif", self.bases, np.einsum("cik,cif->ckf", self.bases, r))
+        return r.reshape(res.shape)
+
     def residual_fn(self, model_sequences: list[sysid.ModelSequences]) -> Callable[..., Any]:
-        """A residual in the shape sysid.optimize and default_report expect."""
+        """A residual in the shape sysid.optimize and default_report expect (projected)."""
         trajs = [t for ms in model_sequences for t in ms.measured_rollout]
         nc = len(trajs)
 
@@ -469,57 +534,90 @@ class _Problem:
                 # optimize wants one column per candidate, chunks stacked as for a 1-D x.
                 n_fd = np.shape(x)[1]
                 res = res.T.reshape(n_fd, -1).T
-            return [res], [[p] for p in preds[:nc]], [[r] for r in recs[:nc]]
+            return [self.project(res)], [[p] for p in preds[:nc]], [[r] for r in recs[:nc]]
 
         return fn
 
-    def refine_states(self, values: Mapping[str, float], iters: int = 3) -> None:
-        """Re-estimate every chunk's initial state for the given parameters (Gauss-Newton).
+    def _state_sensitivity(
+        self, values: Mapping[str, float], m: int
+    ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Residuals of every chunk's first ``m`` samples and their Jacobian in its state.
 
-        The angles and rates at a chunk's start are chosen to fit its first
-        :data:`STATE_WINDOW_FIT_S` of measured angles with the current model, in a batched
-        rollout of all chunks and their finite differences. Encoder quantisation (1.5 mrad
-        on pitch) makes rates from differences alone too coarse: a pitch-rate error of
-        0.05 rad/s costs more fit than a 30 % damping error.
+        One batched rollout of every chunk and its finite differences in the angles
+        (1e-5 rad) and rates (1e-4 rad/s). Returns per chunk the scaled residual
+        ``(m * joints,)`` and ``d prediction / d state`` scaled alike, ``(m * joints, 2 joints)``.
         """
         model = self._rig({k: v for k, v in values.items() if k != "input_delay"}).model
         delay, lag = self.delay_lag(values)
-        m = min(self.n - 1, round(STATE_WINDOW_FIT_S / self.dt))
         nj = len(self.joints)
         eps = np.array([1e-5] * nj + [1e-4] * nj)
         ncol = 2 * nj + 1
         datas = [mujoco.MjData(model) for _ in range(_threads())]
+        inits, ctrls = [], []
+        for ch in self.chunks:
+            u, act = self.controls(ch, delay, lag)
+            u = u[: m * self.substeps]
+            z0 = np.concatenate([ch.qpos, ch.qvel])
+            for col in range(ncol):
+                z = z0.copy()
+                if col:
+                    z[col - 1] += eps[col - 1]
+                probe = replace(ch, qpos=z[:nj], qvel=z[nj:])
+                inits.append(self.initial_state(model, probe, act))
+                ctrls.append(u)
+        nb = len(inits)
+        state, _ = mj_rollout.rollout([model] * nb, datas, np.stack(inits), np.stack(ctrls))
+        pred = state[:, self.substeps - 1 :: self.substeps][:, :, self.qpos_cols]
+        res, jacs = [], []
+        for i, ch in enumerate(self.chunks):
+            block = pred[i * ncol : (i + 1) * ncol]
+            res.append(((ch.measured[:m] - block[0]) / self.scale).ravel())
+            d = (block[1:] - block[0]) / eps[:, None, None] / self.scale
+            jacs.append(d.reshape(ncol - 1, -1).T)
+        return res, jacs
+
+    def _step_states(self, res: Sequence[np.ndarray], jacs: Sequence[np.ndarray]) -> None:
+        """Gauss-Newton step of every chunk's initial state (pitch kept within its stops)."""
+        nj = len(self.joints)
         p = self.start.params
+        chunks = []
+        for ch, r, jac in zip(self.chunks, res, jacs, strict=True):
+            dz = np.linalg.lstsq(jac, r, rcond=None)[0]
+            z = np.concatenate([ch.qpos, ch.qvel]) + dz
+            if "pitch" in self.joints:
+                c = self.joints.index("pitch")
+                z[c] = min(max(z[c], p.pitch_min), p.pitch_max)
+            chunks.append(replace(ch, qpos=z[:nj], qvel=z[nj:]))
+        self.chunks = chunks
+
+    def refine_states(self, values: Mapping[str, float], iters: int = 3) -> None:
+        """Estimate every chunk's initial state from its first samples (Gauss-Newton).
+
+        The angles and rates at a chunk's start are chosen to fit its first
+        :data:`STATE_WINDOW_FIT_S` of measured angles with the model of ``values``. Encoder
+        quantisation (1.5 mrad on pitch) makes rates from differences alone too coarse: a
+        pitch-rate error of 0.05 rad/s costs more fit than a 30 % damping error. The short
+        window keeps the estimate local while the parameters are still far off; the joint
+        fit then refines the states over whole chunks (:meth:`linearize_states`).
+        """
+        m = min(self.n - 1, round(STATE_WINDOW_FIT_S / self.dt))
         for _ in range(iters):
-            inits, ctrls = [], []
-            for ch in self.chunks:
-                u, act = self.controls(ch, delay, lag)
-                u = np.repeat(u[:m], self.substeps, axis=0)
-                z0 = np.concatenate([ch.qpos, ch.qvel])
-                for col in range(ncol):
-                    z = z0.copy()
-                    if col:
-                        z[col - 1] += eps[col - 1]
-                    probe = replace(ch, qpos=z[:nj], qvel=z[nj:])
-                    inits.append(self.initial_state(model, probe, act))
-                    ctrls.append(u)
-            nb = len(inits)
-            state, _ = mj_rollout.rollout([model] * nb, datas, np.stack(inits), np.stack(ctrls))
-            pred = state[:, self.substeps - 1 :: self.substeps][:, :, self.qpos_cols]
-            chunks = []
-            for i, ch in enumerate(self.chunks):
-                block = pred[i * ncol : (i + 1) * ncol]
-                r = ((ch.measured[:m] - block[0]) / self.scale).ravel()
-                jac = ((block[1:] - block[0]) / eps[:, None, None] / self.scale).reshape(
-                    ncol - 1, -1
-                )
-                dz = np.linalg.lstsq(jac.T, r, rcond=None)[0]
-                z = np.concatenate([ch.qpos, ch.qvel]) + dz
-                if "pitch" in self.joints:
-                    c = self.joints.index("pitch")
-                    z[c] = min(max(z[c], p.pitch_min), p.pitch_max)
-                chunks.append(replace(ch, qpos=z[:nj], qvel=z[nj:]))
-            self.chunks = chunks
+            self._step_states(*self._state_sensitivity(values, m))
+
+    def linearize_states(self, values: Mapping[str, float], step: bool = True) -> None:
+        """Fit the chunks' states over whole chunks and store the projection basis.
+
+        Parameters
+        ----------
+        values
+            Rig parameters (fitted ones by name, SI units).
+        step
+            Take the Gauss-Newton step of the states (else only the basis is updated).
+        """
+        res, jacs = self._state_sensitivity(values, self.n - 1)
+        if step:
+            self._step_states(res, jacs)
+        self.bases = np.stack([np.linalg.qr(j)[0] for j in jacs])
 
     def chunk_fit_percent(self, preds: Sequence[Any]) -> dict[str, float]:
         """Fit percent per angle over all chunks (each chunk about its own mean)."""
@@ -545,10 +643,83 @@ def _threads() -> int:
 
 
 def _written(name: str, value: float, p: RigParams) -> float:
-    """The value that goes into the config (the input delay on whole physics steps)."""
+    """The value that goes into the config: the fitted value, the delay on its physics step.
+
+    The fitted delay is already a whole number of physics steps (:func:`_delay_on_grid`);
+    rounding only removes the float error of ``steps * timestep``.
+    """
     if name == "input_delay":
         return round(value / p.timestep) * p.timestep
     return value
+
+
+@dataclass
+class _Stage:
+    """One optimisation: its parameters, sysid's result and the chunk states it ended with."""
+
+    params: sysid.ParameterDict
+    result: Any
+    chunks: list[Chunk]
+    bases: np.ndarray | None
+    cost: float = math.nan
+
+
+def _optimize(
+    prob: _Problem,
+    params: sysid.ParameterDict,
+    residual_fn: Callable[..., Any],
+    max_iters: int,
+    trace: io.StringIO,
+) -> _Stage:
+    """Levenberg-Marquardt (sysid) from ``params``, then the chunk states for its result."""
+    result = None
+    if params.size:
+        params, result = sysid.optimize(
+            params, residual_fn, optimizer="mujoco", verbose=False,
+            max_iters=max_iters, x_scale="jac", output=trace, xtol=LM_XTOL,
+        )  # fmt: skip
+    prob.linearize_states(prob.values_of(params))
+    return _Stage(params, result, prob.chunks, prob.bases)
+
+
+def _delay_on_grid(
+    prob: _Problem,
+    stage: _Stage,
+    residual_fn: Callable[..., Any],
+    max_iters: int,
+    trace: io.StringIO,
+) -> _Stage:
+    """The best input delay on whole physics steps, the other parameters re-fitted for it.
+
+    MuJoCo holds a delayed control on physics steps, so the twin can only have a delay of
+    whole steps. The continuous estimate ``d`` (from the fit with shifted voltages) lies on
+    the segment between two steps; the residual is linear in the delay along it, so the
+    profile cost (the other parameters and the states re-fitted) is close to a parabola
+    about ``d`` and the nearer step wins. When ``d`` lies near the segment's middle both are
+    fitted (the delay frozen, the others from the continuous fit) and the lower cost wins.
+    At a whole step the shifted voltages are exactly MuJoCo's actuator delay, so the
+    winner's fit is the fit of the twin that the config describes.
+    """
+    ts = prob.ts
+    d = float(stage.params["input_delay"].value[0]) / ts
+    lo, hi = (float(b[0]) / ts for b in stage.params["input_delay"].get_bounds())
+    below = math.floor(d)
+    steps = [below, below + 1] if NEAR_MIDDLE[0] < d - below < NEAR_MIDDLE[1] else [round(d)]
+    steps = [k for k in steps if lo - 1e-9 <= k <= hi + 1e-9] or [round(min(max(d, lo), hi))]
+    best: _Stage | None = None
+    for k in steps:
+        prob.chunks, prob.bases = stage.chunks, stage.bases
+        params = stage.params.copy()
+        params["input_delay"].value = np.array([k * ts])
+        params["input_delay"].frozen = True
+        cand = _optimize(prob, params, residual_fn, max_iters, trace)
+        res, _, _ = residual_fn(cand.params.as_vector(), cand.params)
+        cand.cost = float(res[0] @ res[0])
+        if best is None or cand.cost < best.cost:
+            best = cand
+    assert best is not None
+    prob.chunks, prob.bases = best.chunks, best.bases
+    return best
 
 
 def fit_rig(
@@ -576,14 +747,23 @@ def fit_rig(
     max_iters
         Iterations of the optimiser per round.
     rounds
-        Rounds of (chunk initial states, then parameters); the second corrects the states
-        that the starting parameters estimated.
+        Rounds of (chunk initial states and their projection basis, then parameters); the
+        second starts from states and a basis computed with the first round's parameters.
+        A fitted input delay then gets one more round on whole physics steps.
 
     Returns
     -------
     FitResult
         Initial and fitted values, 95 % confidence half-widths, the fitted rig, and the fit
         percent of the chunked prediction before and after.
+
+    Notes
+    -----
+    Parameters and chunk states are fitted jointly by variable projection (see
+    :class:`_Problem`); fitting them in turn instead lets the states, estimated with the
+    previous parameters, hold every parameter back (the delay most: it moves 40 % of the
+    way per round). The input delay is fitted continuously, then on whole physics steps
+    (:func:`_delay_on_grid`), so that ``fitted`` is what the written config holds.
     """
     start_time = time.perf_counter()
     names = parse_param_names(list(names))
@@ -609,19 +789,20 @@ def fit_rig(
     try:
         seqs = prob.model_sequences(base.model)
         residual_fn = prob.residual_fn(seqs)
-        # Alternate: chunk states for the current parameters, then the parameters (sysid).
-        prob.refine_states(initial)
+        prob.refine_states(initial)  # local estimates, for the starting parameters
         _, preds0, _ = residual_fn(params.as_vector(), params, return_pred_all=True)
-        current = params
+        # The first basis without a state step: whole-chunk states fitted with the starting
+        # parameters would absorb their errors; the projection handles that instead.
+        prob.linearize_states(initial, step=False)
+        stage = _Stage(params, None, prob.chunks, prob.bases)
         for _ in range(rounds):
-            current, opt_result = sysid.optimize(
-                current, residual_fn, optimizer="mujoco", verbose=False,
-                max_iters=max_iters, x_scale="jac", output=trace,
-            )  # fmt: skip
-            prob.refine_states(prob.values_of(current))
-        opt_params = current
+            stage = _optimize(prob, stage.params, residual_fn, max_iters, trace)
+        continuous = stage
+        if "input_delay" in names:
+            stage = _delay_on_grid(prob, stage, residual_fn, max_iters, trace)
+        opt_params = stage.params
         res_star, preds1, _ = residual_fn(opt_params.as_vector(), opt_params, return_pred_all=True)
-        _, intervals = sysid.calculate_intervals(res_star, opt_result.jac)
+        interval95 = _intervals(names, opt_params, stage.result, continuous, res_star)
     finally:
         absl.setLevel(level)
     fitted = prob.values_of(opt_params)
@@ -634,7 +815,7 @@ def fit_rig(
         names=names,
         initial=initial,
         fitted=fitted,
-        interval95={n: float(w) for n, w in zip(names, intervals, strict=True)},
+        interval95=interval95,
         written=written,
         rig=fitted_rig,
         start_rig=rig,
@@ -645,16 +826,35 @@ def fit_rig(
         seconds=time.perf_counter() - start_time,
         evaluations=prob.evaluations,
         logs=[lg.path for lg in read],
+        continuous={n: float(continuous.params[n].value[0]) for n in names},
         _sysid={
             "seqs": seqs,
             "initial_params": params,
             "opt_params": opt_params,
-            "opt_result": opt_result,
+            "opt_result": stage.result if stage.result is not None else continuous.result,
             "residual_fn": residual_fn,
             "build_model": prob.build_model,
             "read": read,
         },
     )
+
+
+def _intervals(
+    names: Sequence[str],
+    params: sysid.ParameterDict,
+    result: Any,
+    continuous: _Stage,
+    res_star: Sequence[np.ndarray],
+) -> dict[str, float]:
+    """95 % half-widths: from the final fit, a frozen delay's from the continuous one."""
+    out = dict.fromkeys(names, math.nan)
+    for stage_params, stage_result in ((continuous.params, continuous.result), (params, result)):
+        if stage_result is None:
+            continue
+        free = [n for n in names if not stage_params[n].frozen]
+        _, widths = sysid.calculate_intervals(res_star, stage_result.jac)
+        out.update({n: float(w) for n, w in zip(free, widths, strict=True)})
+    return out
 
 
 def write_fit_outputs(

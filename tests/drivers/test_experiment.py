@@ -96,7 +96,7 @@ def test_run_cli_reports_a_lost_link_in_one_line(tmp_path, emulator, capsys):
     )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
-    assert err[-1].startswith("helitwin: error:") and "Traceback" not in "\n".join(err)
+    assert len(err) == 1 and err[0].startswith("helitwin: error:"), err
     log = read_log(out / "log.csv")  # kept up to the fault
     assert 500 < len(log) < 1500
     assert log["v_pitch"][-1] == 0.0 or log.metadata["status"].startswith("fault")
