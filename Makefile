@@ -22,6 +22,7 @@ test: $(VENV)
 lint: $(VENV)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/mypy controllers twin drivers helitwin mjcf
 
 bench: $(VENV)
 	$(BIN)/helitwin bench --json

@@ -35,6 +35,7 @@ k3 -38.5 %, k4 -27.4 %, k5 -23.0 %, k6 -16.8 %).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -317,6 +318,19 @@ class HeliGains:
             except (TypeError, ValueError):
                 raise ValueError(f"{name}: expected a sequence of complex numbers") from None
             object.__setattr__(self, name, poles)
+
+    @classmethod
+    def from_list(cls, k: Sequence[float]) -> HeliGains:
+        """From six gains in the paper's order ``[k1, k2, k3, k4, k5, k6]``.
+
+        Raises
+        ------
+        ValueError
+            If there are not six finite numbers.
+        """
+        if len(k) != 6:
+            raise ValueError(f"gains: expected six numbers k1..k6, got {len(k)}")
+        return cls(k1=k[0], k2=k[1], k3=k[2], k4=k[3], k5=k[4], k6=k[5])
 
     def as_list(self) -> list[float]:
         """Gains in the paper's order ``[k1, k2, k3, k4, k5, k6]``."""

@@ -35,7 +35,7 @@ def _gains_from_args(args: argparse.Namespace, rig: Any) -> Any:
             ) from None
         if len(k) != 6:
             raise UserError(f"--gains: expected six numbers k1,...,k6, got {len(k)}")
-        return HeliGains(*k)
+        return HeliGains.from_list(k)
     if getattr(args, "overshoot", None) is not None:
         pitch = _spec(args.overshoot, args.settling, args.pole_factor, "pitch")
         yaw = None
@@ -278,8 +278,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             gains,
             pitch_ref,
             yaw_ref,
-            pitch0s,
-            yaw0s,
+            pitch0s.tolist(),
+            yaw0s.tolist(),
             duration=args.grid_duration,
             progress=progress,
         )

@@ -104,9 +104,10 @@ class EncoderCalibration:
         """Measured angles (rad) of arrays of true angles, as the encoders would give them."""
         cp = angles_to_counts(pitch, self.pitch_cpr, self.pitch_sign, self.pitch_zero)
         cy = angles_to_counts(yaw, self.yaw_cpr, self.yaw_sign, self.yaw_zero)
+        # counts_to_angle's formula, on arrays (the test checks it against the scalar one)
         return (
-            counts_to_angle(cp, self.pitch_cpr, self.pitch_sign, self.pitch_zero),  # type: ignore[arg-type]
-            counts_to_angle(cy, self.yaw_cpr, self.yaw_sign, self.yaw_zero),  # type: ignore[arg-type]
+            self.pitch_zero + self.pitch_sign * cp * (2.0 * math.pi / self.pitch_cpr),
+            self.yaw_zero + self.yaw_sign * cy * (2.0 * math.pi / self.yaw_cpr),
         )
 
     def counts(self, pitch: float, yaw: float) -> tuple[int, int]:

@@ -555,7 +555,7 @@ def _gains_from(meta: Mapping[str, Any], where: str) -> tuple[Any, dict[str, Any
     if not isinstance(ctl, dict) or "gains" not in ctl:
         raise UserError(f"{where}: the sidecar has no 'controller' entry with gains")
     try:
-        gains = HeliGains(*[float(k) for k in ctl["gains"]])
+        gains = HeliGains.from_list([float(k) for k in ctl["gains"]])
     except (TypeError, ValueError) as exc:
         raise UserError(f"{where}: sidecar controller.gains must be six numbers ({exc})") from None
     return gains, dict(ctl.get("options") or {})

@@ -250,6 +250,12 @@ def _unwrap(values: np.ndarray, bits: int) -> np.ndarray:
     return np.concatenate(([values[0]], values[0] + np.cumsum(d))) if len(values) else values
 
 
+def _signals(decoded: object) -> dict[str, float]:
+    """cantools' decoded message (a mapping of signal names to numbers) as floats."""
+    assert isinstance(decoded, dict)
+    return {str(k): float(v) for k, v in decoded.items()}
+
+
 def read_can_log(
     path: str | Path, dbc: str | Path, rig: Rig, node_id: int | None = None
 ) -> dict[str, np.ndarray]:
@@ -283,6 +289,8 @@ def read_can_log(
         raise UserError(f"{dbc}: DBC not found") from None
     except Exception as exc:  # cantools raises many parse errors
         raise UserError(f"{dbc}: not a valid DBC ({exc})") from None
+    if not isinstance(db, cantools.database.can.Database):
+        raise UserError(f"{dbc}: not a CAN database (DBC)")
     try:
         tele = db.get_message_by_name("Telemetry")
         cmd = db.get_message_by_name("Command")
@@ -307,11 +315,11 @@ def read_can_log(
             if node_id is not None and node != node_id:
                 continue
             if command == cmd.frame_id:
-                s = cmd.decode(bytes(msg.data), decode_choices=False)
-                current = (float(s["v_pitch"]), float(s["v_yaw"]))
+                s = _signals(cmd.decode(bytes(msg.data), decode_choices=False))
+                current = (s["v_pitch"], s["v_yaw"])
             elif command == tele.frame_id:
-                s = tele.decode(bytes(msg.data), decode_choices=False)
-                samples.append((float(s["pitch_counts"]), float(s["yaw_counts"]), float(s["tick"])))
+                s = _signals(tele.decode(bytes(msg.data), decode_choices=False))
+                samples.append((s["pitch_counts"], s["yaw_counts"], s["tick"]))
                 stamps.append(float(msg.timestamp))
                 volts.append(current)
     except (ValueError, OSError, can.CanError) as exc:
