@@ -44,7 +44,8 @@ def excitation(rig: Rig, duration: float) -> ReplayInput:
     return ReplayInput(t=t, v_pitch=vp, v_yaw=vy, pitch0=float(pitch0), yaw0=0.0, source="bench")
 
 
-def _median_time(fn: Callable[[], Any], repeats: int) -> float:
+def median_time(fn: Callable[[], Any], repeats: int) -> float:
+    """Median wall time (s) of ``repeats`` calls of ``fn``."""
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -65,7 +66,7 @@ def raw_step_cost(rig: Rig, inp: ReplayInput, repeats: int) -> float:
     nstep = ctrl.shape[1]
     out_state = np.empty((1, nstep, state.size))
     out_sens = np.empty((1, nstep, m.nsensordata))
-    seconds = _median_time(
+    seconds = median_time(
         lambda: rollout.rollout(m, [d], state[None], ctrl, state=out_state, sensordata=out_sens),
         repeats,
     )
@@ -78,7 +79,7 @@ def bench_replay(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     raw = raw_step_cost(rig, inp, repeats)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "replay.csv"
-        seconds = _median_time(lambda: replay(inp, out, rig), repeats)
+        seconds = median_time(lambda: replay(inp, out, rig), repeats)
     per_step = seconds / len(inp.t)
     return {
         "name": "replay",
@@ -97,7 +98,7 @@ def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]
 
     scenario = paper_scenario(duration)
     with tempfile.TemporaryDirectory() as tmp:
-        seconds = _median_time(
+        seconds = median_time(
             lambda: run_experiment(scenario, Path(tmp), rig, figures=False), repeats
         )
         log = read_log(Path(tmp) / "log.csv")
@@ -116,7 +117,7 @@ def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]
 
         simulate(Twin(rig), make_controller(rig.params, PAPER_TABLE_GAINS), scenario, None)
 
-    loop = _median_time(loop_only, repeats) / len(log)
+    loop = median_time(loop_only, repeats) / len(log)
     per_step = seconds / len(log)
     return {
         "name": "closed_loop_paper",

@@ -11,14 +11,13 @@ percent between runs, so these are ratios measured in one process a moment apart
 from __future__ import annotations
 
 import math
-import statistics
-import time
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
 from controllers import PAPER_TABLE_GAINS
 from controllers.batch import BatchHeliController
+from twin.bench import median_time as _median_time
 from twin.rig import Rig
 
 __all__ = ["bench_batch", "bench_dask"]
@@ -26,15 +25,6 @@ __all__ = ["bench_batch", "bench_dask"]
 BATCH_SIMS = 128  # simulations in the benchmark's batch
 DASK_RUNS = 1000  # simulations of the Dask benchmark (issue #6)
 DASK_MAX_DURATION = 2.0  # s per Dask benchmark run: 1000 x 30 s is minutes on 2 cores
-
-
-def _median_time(fn: Callable[[], Any], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
