@@ -71,6 +71,7 @@ def bench_fit(duration: float = 30.0, repeats: int = 1) -> dict[str, Any]:
         "rollouts": result.evaluations,
         "chunks": result.chunks,
         "relative_error": errors,
+        "input_delay_continuous_s": result.continuous.get("input_delay"),
         "fit_percent_before": result.fit_percent_before,
         "fit_percent_after": result.fit_percent_after,
         "repeats": repeats,

@@ -1,14 +1,16 @@
 """System identification: fit rig parameters to logs with ``mujoco.sysid``.
 
 The logged voltages are replayed through the twin in chunks (default 3 s), each chunk
-starting from the logged state: the angles and rates at the chunk's start come from a local
-quadratic fit of the measured angles (+-25 ms), so that a drifting yaw or an error early in
-the log does not spoil the whole fit. ``mujoco.sysid`` does the rest: the parameters are a
-:class:`mujoco.sysid.ParameterDict`, the residual is its :func:`model_residual` over all
-chunks at once (one batched, multi-threaded ``mujoco.rollout`` per candidate, so the finite
-difference Jacobian of n parameters costs n + 1 batched rollouts), the optimiser is
-:func:`mujoco.sysid.optimize` (MuJoCo's bounded Levenberg-Marquardt), the confidence
-intervals come from :func:`mujoco.sysid.calculate_intervals` and the HTML report from
+starting from the logged state, so that a drifting yaw or an error early in the log does not
+spoil the whole fit. The angles and rates at a chunk's start are first estimated locally (a
+quadratic fit of the measured angles, +-25 ms, refined by the model over the chunk's first
+0.3 s) and then fitted together with the parameters (variable projection, below).
+``mujoco.sysid`` does the rest: the parameters are a :class:`mujoco.sysid.ParameterDict`,
+the residual is its :func:`model_residual` over all chunks at once (one batched,
+multi-threaded ``mujoco.rollout`` per candidate, so the finite difference Jacobian of n
+parameters costs n + 1 batched rollouts), the optimiser is :func:`mujoco.sysid.optimize`
+(MuJoCo's bounded Levenberg-Marquardt), the confidence intervals come from
+:func:`mujoco.sysid.calculate_intervals` and the HTML report from
 :func:`mujoco.sysid.default_report`.
 
 The residual is ``(measured - predicted) / s`` per angle, sample by sample, with ``s`` the
@@ -17,17 +19,30 @@ percent), so the cost weighs pitch and yaw by how well each is fitted.
 
 What ``mujoco.sysid`` cannot express directly, and how it is handled:
 
+- **Chunk states.** Each chunk's initial angles and rates are nuisance parameters: fixed
+  while the parameters are fitted, they hold the parameters at the values they were
+  estimated with (alternating states and parameters moved the delay only about 40 % of the
+  way to its optimum per round, and left it 0.7 ms off after two rounds on exact data).
+  Instead each chunk's residual is projected off its sensitivity to the chunk's state
+  (variable projection, linearised in the state: Golub and Pereyra, 1973), so every
+  candidate is judged with its own best states; between rounds the states take a
+  Gauss-Newton step over the whole chunk and the basis is renewed. The first round still
+  holds the states fixed: from a distant start the projection can follow the states into a
+  wrong basin.
 - **Input delay.** MuJoCo's actuator delay keeps a history buffer in the state, whose size
   depends on the delay, so a chunk's initial state would need the voltages from before the
   chunk and the state size would change with the parameter. Instead the fit model has no
   actuator delay and a custom rollout (sysid's ``custom_rollout`` hook) shifts the logged
-  voltages by the candidate delay, interpolating linearly between control periods so the
-  residual is continuous in the delay; the voltages before a chunk come from the log (0 V
-  before the log starts, as in the twin). The check ``tests/twin/test_fit.py`` confirms that
-  a shift by a whole number of physics steps is exactly MuJoCo's delay. MuJoCo holds a
-  delayed control on physics steps (an effective delay of ``ceil(d / timestep)`` steps), so
-  the fitted delay is written to the config rounded to the nearest physics step, and the
-  fitted value is reported beside it.
+  voltages by the candidate delay on the physics-step grid (:func:`shift_voltages`; the
+  voltages before a chunk come from the log, 0 V before the log starts, as in the twin). A
+  fractional shift blends neighbouring physics steps linearly, which is exactly the mean
+  over a step of a zero-order-held signal delayed by that fraction, so the residual is
+  continuous in the delay. MuJoCo holds a delayed control on whole physics steps, and a
+  shift by a whole number of steps is exactly MuJoCo's delay (``tests/twin/test_fit.py``);
+  so after the continuous fit the delay is fitted on the grid of physics steps (the nearer
+  step, or both neighbours when the estimate is near their middle, the other parameters
+  re-fitted for each) and the config holds the fitted value. The continuous estimate is
+  kept in :attr:`FitResult.continuous`.
 - **Motor lag.** The first-order filter state at a chunk's start is computed from the
   (shifted) voltages before the chunk with the candidate time constant, in the same custom
   rollout; with ``motor_lag`` fitted its lower bound is 0.1 ms so that the model keeps its
@@ -77,7 +92,11 @@ STATE_WINDOW_FIT_S = 0.3  # s of each chunk whose angles refine its initial stat
 MAX_DELAY_S = 0.05  # upper bound of a fitted input delay, s
 MIN_LAG_S = 1e-4  # lower bound of a fitted motor lag, s (keeps the filter state)
 LM_XTOL = 1e-6  # Levenberg-Marquardt stops at a step below this, relative to |x| (mujoco.minimize)
+ROUND_ITERS = 3  # optimiser iterations per projected round (the basis is renewed after each)
+CONVERGED_REL = 1e-3  # a round that changes no parameter by more than this ends the fit
 NEAR_MIDDLE = (0.25, 0.75)  # fractions of a physics step where both neighbouring delays are tried
+
+_SKIPPED_STAGES = int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 # Fittable parameters: (lower, upper) bounds as functions of the starting value and the rig.
 _Bounds = Callable[[float, RigParams], tuple[float, float]]
@@ -271,6 +290,7 @@ class FitResult:
     seconds: float
     evaluations: int
     logs: list[Path]
+    #: The values before the input delay was fitted on whole physics steps (s, SI units).
     continuous: dict[str, float] = field(default_factory=dict)
     _sysid: dict[str, Any] = field(default_factory=dict, repr=False)
 
@@ -296,6 +316,7 @@ class FitResult:
                 "before": clean(self.fit_percent_before),
                 "after": clean(self.fit_percent_after),
             },
+            "continuous": dict(self.continuous),
             "chunks": self.chunks,
             "chunk_s": self.chunk_s,
             "seconds": self.seconds,
@@ -359,7 +380,11 @@ class _Problem:
         v = dict(self.fixed)
         v.update(values)
         v["input_delay"] = 0.0  # applied by shifting the voltages (see the module docstring)
-        return load_rig(None, **v)
+        rig = load_rig(None, **v)
+        # The fit reads the state, not the sensors, and no geom collides (contype 0): skip
+        # both stages of mj_step (15 % of a step of this model).
+        rig.model.opt.disableflags |= _SKIPPED_STAGES
+        return rig
 
     def values_of(self, params: sysid.ParameterDict) -> dict[str, float]:
         return {n: float(params[n].value[0]) for n in self.names}
@@ -524,7 +549,7 @@ class _Problem:
             x: np.ndarray, params: sysid.ParameterDict, return_pred_all: bool = False, **_: Any
         ) -> tuple[list[np.ndarray], list[Any], list[Any]]:
             res, preds, recs = sysid.model_residual(
-                x, params, lambda p: self.build_model(p, None),  # type: ignore[arg-type]
+                x, params, lambda p: self.build_model(p, None),
                 trajs, modify_residual=self.modify_residual,
                 custom_rollout=self.custom_rollout, n_threads=_threads(),
                 return_pred_all=return_pred_all, resample_true=False,
@@ -604,19 +629,15 @@ class _Problem:
         for _ in range(iters):
             self._step_states(*self._state_sensitivity(values, m))
 
-    def linearize_states(self, values: Mapping[str, float], step: bool = True) -> None:
+    def linearize_states(self, values: Mapping[str, float]) -> None:
         """Fit the chunks' states over whole chunks and store the projection basis.
 
-        Parameters
-        ----------
-        values
-            Rig parameters (fitted ones by name, SI units).
-        step
-            Take the Gauss-Newton step of the states (else only the basis is updated).
+        One Gauss-Newton step of every chunk's state for the parameters ``values`` (fitted
+        ones by name, SI units), then an orthonormal basis of each chunk's residual
+        sensitivity to its state (scaled like the residual) for :meth:`project`.
         """
         res, jacs = self._state_sensitivity(values, self.n - 1)
-        if step:
-            self._step_states(res, jacs)
+        self._step_states(res, jacs)
         self.bases = np.stack([np.linalg.qr(j)[0] for j in jacs])
 
     def chunk_fit_percent(self, preds: Sequence[Any]) -> dict[str, float]:
@@ -671,15 +692,35 @@ def _optimize(
     max_iters: int,
     trace: io.StringIO,
 ) -> _Stage:
-    """Levenberg-Marquardt (sysid) from ``params``, then the chunk states for its result."""
+    """Levenberg-Marquardt (sysid) from ``params``, then the chunk states for its result.
+
+    Without a projection basis yet (the first round) the states were held fixed, so they
+    are first re-estimated locally (:meth:`_Problem.refine_states`) for the new parameters.
+    """
     result = None
     if params.size:
         params, result = sysid.optimize(
             params, residual_fn, optimizer="mujoco", verbose=False,
             max_iters=max_iters, x_scale="jac", output=trace, xtol=LM_XTOL,
         )  # fmt: skip
-    prob.linearize_states(prob.values_of(params))
+    values = prob.values_of(params)
+    if prob.bases is None:
+        prob.refine_states(values)
+    prob.linearize_states(values)
     return _Stage(params, result, prob.chunks, prob.bases)
+
+
+def _converged(prob: _Problem, before: sysid.ParameterDict, after: sysid.ParameterDict) -> bool:
+    """Whether a round changed every parameter by less than :data:`CONVERGED_REL`.
+
+    Relative to the parameter's value, the delay relative to a physics step.
+    """
+    a, b = prob.values_of(before), prob.values_of(after)
+    for n in prob.names:
+        unit = prob.ts if n == "input_delay" else max(abs(a[n]), 1e-12)
+        if abs(b[n] - a[n]) > CONVERGED_REL * unit:
+            return False
+    return True
 
 
 def _delay_on_grid(
@@ -729,7 +770,7 @@ def fit_rig(
     *,
     chunk_s: float = CHUNK_S,
     max_iters: int = 50,
-    rounds: int = 2,
+    rounds: int = 10,
 ) -> FitResult:
     """Fit rig parameters to logs.
 
@@ -745,11 +786,13 @@ def fit_rig(
     chunk_s
         Chunk length (s); each chunk is replayed from its logged state.
     max_iters
-        Iterations of the optimiser per round.
+        Iterations of the optimiser in the first round (and per delay candidate).
     rounds
-        Rounds of (chunk initial states and their projection basis, then parameters); the
-        second starts from states and a basis computed with the first round's parameters.
-        A fitted input delay then gets one more round on whole physics steps.
+        Most rounds. The first fits the parameters with the chunks' states held at their
+        local estimates; each later one renews the states and their projection basis, then
+        fits the parameters and states jointly for at most :data:`ROUND_ITERS` iterations,
+        until a round changes no parameter by more than :data:`CONVERGED_REL`. A fitted
+        input delay then gets one more fit on whole physics steps.
 
     Returns
     -------
@@ -771,6 +814,8 @@ def fit_rig(
     read = [lg if isinstance(lg, Log) else read_log(lg) for lg in logs]
     if not read:
         raise UserError("fit: name at least one log")
+    if rounds < 1:
+        raise UserError(f"fit: rounds must be at least 1, got {rounds}")
     series = [_uniform(lg, rig.params) for lg in read]
     prob = _Problem(series, rig, names, chunk_s)
     base = prob._rig({})
@@ -791,18 +836,29 @@ def fit_rig(
         residual_fn = prob.residual_fn(seqs)
         prob.refine_states(initial)  # local estimates, for the starting parameters
         _, preds0, _ = residual_fn(params.as_vector(), params, return_pred_all=True)
-        # The first basis without a state step: whole-chunk states fitted with the starting
-        # parameters would absorb their errors; the projection handles that instead.
-        prob.linearize_states(initial, step=False)
-        stage = _Stage(params, None, prob.chunks, prob.bases)
-        for _ in range(rounds):
-            stage = _optimize(prob, stage.params, residual_fn, max_iters, trace)
+        # The first round holds the local state estimates fixed: far from the optimum the
+        # projection lets the states follow a parameter into a wrong basin (a 47 ms delay
+        # from the reference's start on a log with damping -30 %). It only brings the
+        # parameters near; the projected rounds after it converge.
+        stage = _optimize(prob, params, residual_fn, max_iters, trace)
+        for _ in range(rounds - 1):
+            previous = stage.params
+            iters = min(max_iters, ROUND_ITERS)
+            stage = _optimize(prob, stage.params, residual_fn, iters, trace)
+            if _converged(prob, previous, stage.params):
+                break
         continuous = stage
         if "input_delay" in names:
             stage = _delay_on_grid(prob, stage, residual_fn, max_iters, trace)
         opt_params = stage.params
         res_star, preds1, _ = residual_fn(opt_params.as_vector(), opt_params, return_pred_all=True)
-        interval95 = _intervals(names, opt_params, stage.result, continuous, res_star)
+        # Intervals from the continuous fit's Jacobian: they include the delay's uncertainty
+        # (the grid stage freezes it), and sysid's report wants all parameters alike.
+        assert continuous.result is not None
+        _, intervals = sysid.calculate_intervals(res_star, continuous.result.jac)
+        report_params = opt_params.copy()
+        for _, p in report_params.items():
+            p.frozen = False
     finally:
         absl.setLevel(level)
     fitted = prob.values_of(opt_params)
@@ -815,7 +871,7 @@ def fit_rig(
         names=names,
         initial=initial,
         fitted=fitted,
-        interval95=interval95,
+        interval95={n: float(w) for n, w in zip(names, intervals, strict=True)},
         written=written,
         rig=fitted_rig,
         start_rig=rig,
@@ -830,31 +886,13 @@ def fit_rig(
         _sysid={
             "seqs": seqs,
             "initial_params": params,
-            "opt_params": opt_params,
-            "opt_result": stage.result if stage.result is not None else continuous.result,
+            "opt_params": report_params,
+            "opt_result": continuous.result,
             "residual_fn": residual_fn,
             "build_model": prob.build_model,
             "read": read,
         },
     )
-
-
-def _intervals(
-    names: Sequence[str],
-    params: sysid.ParameterDict,
-    result: Any,
-    continuous: _Stage,
-    res_star: Sequence[np.ndarray],
-) -> dict[str, float]:
-    """95 % half-widths: from the final fit, a frozen delay's from the continuous one."""
-    out = dict.fromkeys(names, math.nan)
-    for stage_params, stage_result in ((continuous.params, continuous.result), (params, result)):
-        if stage_result is None:
-            continue
-        free = [n for n in names if not stage_params[n].frozen]
-        _, widths = sysid.calculate_intervals(res_star, stage_result.jac)
-        out.update({n: float(w) for n, w in zip(free, widths, strict=True)})
-    return out
 
 
 def write_fit_outputs(

@@ -126,7 +126,13 @@ PARAMETERS: dict[str, Param] = {
     "motor_lag": Param(
         "actuators", float, "s", "first-order motor time constant, 0 = off", _non_negative
     ),
-    "input_delay": Param("actuators", float, "s", "pure input delay, 0 = off", _non_negative),
+    "input_delay": Param(
+        "actuators",
+        float,
+        "s",
+        "pure input delay (whole physics steps, rounded up), 0 = off",
+        _non_negative,
+    ),
 }
 SECTIONS = tuple(dict.fromkeys(p.section for p in PARAMETERS.values()))
 
@@ -228,7 +234,7 @@ class RigParams:
             timestep=float(model.opt.timestep),
             integrator=names[mujoco.mjtIntegrator(model.opt.integrator)],
             motor_lag=lag,
-            input_delay=float(model.actuator_delay[pm.id]),
+            input_delay=_input_delay(model, pm.id),
             g=float(np.linalg.norm(model.opt.gravity)),
         )
 
@@ -266,6 +272,13 @@ class RigParams:
     def substeps(self) -> int:
         """Physics steps per control period."""
         return round(self.control_period / self.timestep)
+
+
+def _input_delay(model: mujoco.MjModel, actuator: int) -> float:
+    """The delay (s) a compiled actuator acts with: whole physics steps (see ``_apply``)."""
+    delay = float(model.actuator_delay[actuator])
+    step = float(model.opt.timestep)
+    return math.ceil(delay / step - 1e-9) * step if delay > 0 else 0.0
 
 
 def _locked_range(model: mujoco.MjModel, joint: str) -> tuple[float, float]:
@@ -427,8 +440,15 @@ def _apply(spec: mujoco.MjSpec, p: Mapping[str, Any]) -> None:
         else:
             act.dyntype = mujoco.mjtDyn.mjDYN_NONE
         if p["input_delay"] > 0:
-            act.delay = p["input_delay"]
-            act.nsample = math.ceil(p["input_delay"] / p["timestep"] - 1e-9) + 2
+            # MuJoCo reads a delayed control at time - delay from a history stamped with
+            # data.time; for a whole number of steps the two times agree only up to the
+            # rounding of the accumulated time, and the delay slips by a step now and then
+            # (a 5 ms delay acted as 6 ms from t = 8 s to 16 s). Half a step less selects
+            # the sample `steps` old whatever the rounding. Delays act in whole physics steps,
+            # rounded up, as MuJoCo's zero-order hold of the history makes them anyway.
+            steps = math.ceil(p["input_delay"] / p["timestep"] - 1e-9)
+            act.delay = (steps - 0.5) * p["timestep"]
+            act.nsample = steps + 2
         else:
             act.delay = 0.0
             act.nsample = 0

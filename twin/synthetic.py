@@ -58,32 +58,7 @@ def perturbed_rig(
         values[name] = values[name] * factor
     values["input_delay"] = input_delay
     values["name"] = f"{base.params.name} (perturbed)"
-    rig = load_rig(None, **values)
-    _hold_delay_on_whole_steps(rig)
-    return rig
-
-
-def _hold_delay_on_whole_steps(rig: Rig) -> None:
-    """Make the compiled model's input delay act as exactly ``ceil(d / timestep)`` steps.
-
-    MuJoCo reads a delayed control at ``time - delay`` from a history stamped with
-    ``data.time``, holding the older sample unless the two times agree. With a delay of a
-    whole number of physics steps they agree only up to the rounding of the accumulated
-    ``data.time``: in a 30 s run at 1 ms, a 5 ms delay acts as 6 ms from t = 8.003 s to
-    16.002 s, so a synthetic log would not have the delay its sidecar states. A delay of
-    ``n - 1/2`` steps in the compiled model selects the sample ``n`` steps old whatever the
-    rounding; ``rig.params.input_delay`` keeps the stated value (the truth a fit must find).
-
-    Notes
-    -----
-    The same holds for any twin built with a whole-step delay (``twin/rig.py``); the
-    in-place edit here only keeps the synthetic truth exact.
-    """
-    p = rig.params
-    if p.input_delay <= 0:
-        return
-    steps = math.ceil(p.input_delay / p.timestep - 1e-9)  # MuJoCo's effective delay, steps
-    rig.model.actuator_delay[:] = (steps - 0.5) * p.timestep
+    return load_rig(None, **values)
 
 
 def identification_input(rig: Rig, duration: float, seed: int = 0) -> ReplayInput:

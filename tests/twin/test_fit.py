@@ -1,5 +1,6 @@
 """System identification: the delay shift against MuJoCo, and fits on synthetic logs."""
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -32,6 +33,42 @@ def test_shift_is_mujocos_actuator_delay(steps):
     np.testing.assert_allclose(half, 0.5 * (v[98:108] + v[97:107]))
 
 
+def test_shift_on_physics_steps_is_mujocos_actuator_delay():
+    """With two physics steps per control period, a delay of 3 steps is half a period."""
+    rig = load_rig(timestep=5e-4)
+    delayed_rig = load_rig(timestep=5e-4, input_delay=1.5e-3)
+    t = np.arange(400) * 1e-3
+    v = np.column_stack([8 + 3 * np.sin(9 * t), 2 * np.sin(4 * t)])
+    u = shift_voltages(v, 0, len(t), 3, substeps=2)
+    assert u.shape == (800, 2)
+    out = []
+    for model, ctrl in ((delayed_rig.model, np.repeat(v, 2, axis=0)), (rig.model, u)):
+        data = mujoco.MjData(model)
+        traj = []
+        for row in ctrl:
+            data.ctrl[:] = row
+            mujoco.mj_step(model, data)
+            traj.append(data.qpos.copy())
+        out.append(np.array(traj))
+    np.testing.assert_array_equal(out[0], out[1])
+
+
+@pytest.mark.parametrize(("delay_steps", "substeps"), [(2.3, 1), (1.5, 2), (4.75, 4)])
+def test_fractional_shift_is_the_step_mean_of_the_delayed_held_signal(delay_steps, substeps):
+    """Each physics step gets the mean over the step of v(t - d), v held per control period."""
+    rng = np.random.default_rng(1)
+    v = rng.normal(size=(30, 2))
+    k0, n = 10, 12
+    u = shift_voltages(v, k0, n, delay_steps, substeps)
+    fine = 1000  # samples per physics step for the independent mean
+    ts = 1.0 / substeps  # physics step in control periods
+    means = []
+    for j in range(k0 * substeps, (k0 + n) * substeps):
+        tau = (j + (np.arange(fine) + 0.5) / fine) * ts - delay_steps * ts
+        means.append(v[np.floor(tau).astype(int)].mean(axis=0))
+    np.testing.assert_allclose(u, np.array(means), atol=1e-12)
+
+
 def test_parameter_names():
     assert parse_param_names("B_p, K_pp") == ["B_p", "K_pp"]
     with pytest.raises(UserError, match="'B_q' is unknown"):
@@ -62,14 +99,15 @@ def test_acceptance_six_parameters(tmp_path):
     log = synthetic_log(tmp_path / "ident.csv", truth=truth, duration=30.0)
     names = ["B_p", "B_y", "K_pp", "K_yy", "l_cm", "input_delay"]
     result = fit_rig([log], names, load_rig())
-    for n in names[:-1]:
+    for n in names:
         assert result.fitted[n] == pytest.approx(getattr(truth.params, n), rel=0.02), n
-    # Not within 2 %: the delay comes out 5.85 ms, written as 6 ms (see the fit docstring).
-    assert result.fitted["input_delay"] == pytest.approx(0.005, abs=0.0015)
+    # The delay is fitted on whole physics steps: what is fitted is what the config holds.
+    assert result.written["input_delay"] == result.fitted["input_delay"]
+    assert result.continuous["input_delay"] == pytest.approx(0.005, abs=0.5e-3)
     for axis in ("pitch", "yaw"):
         assert result.fit_percent_after[axis] > 95 > result.fit_percent_before[axis]
     paths = write_fit_outputs(result, tmp_path / "fitted.toml")
     fitted = load_rig(paths["config"])
-    assert fitted.params.B_p == pytest.approx(result.fitted["B_p"])
-    assert fitted.params.input_delay == pytest.approx(result.written["input_delay"])
+    for n in names:
+        assert getattr(fitted.params, n) == pytest.approx(result.fitted[n]), n
     assert "Parameters" in paths["sysid_report"].read_text()

@@ -179,3 +179,27 @@ def test_bad_driver_section(tmp_path, text, message):
     path.write_text('[rig]\nname = "x"\n' + text)
     with pytest.raises(UserError, match=message):
         load_rig(path)
+
+
+def test_input_delay_holds_whole_steps_over_a_long_run():
+    """5 ms is 5 physics steps for the whole run, also past 8 s where a plain 5 ms slips.
+
+    MuJoCo reads a delayed control at ``time - delay``; at exactly a whole number of steps the
+    rounding of the accumulated time picks the sample one step older from t = 8 s on.
+    """
+    delayed, plain = load_rig(input_delay=0.005), load_rig()
+    assert delayed.params.input_delay == pytest.approx(0.005, abs=1e-15)
+    n, steps = 9000, 5
+    t = np.arange(n) * 1e-3
+    v = np.column_stack([8 + 3 * np.sin(9 * t), 2 * np.sin(4 * t)])
+    shifted = np.vstack([np.zeros((steps, 2)), v[:-steps]])
+    out = []
+    for model, ctrl in ((delayed.model, v), (plain.model, shifted)):
+        data = mujoco.MjData(model)
+        forces = np.empty((n, model.nu))
+        for k in range(n):
+            data.ctrl[:] = ctrl[k]
+            mujoco.mj_step(model, data)
+            forces[k] = data.actuator_force
+        out.append(forces)
+    np.testing.assert_array_equal(out[0], out[1])

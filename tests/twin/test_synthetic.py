@@ -1,7 +1,10 @@
 """Synthetic rig logs: the truth is the perturbed rig, the log looks like a rig's."""
 
+import mujoco
+import numpy as np
 import pytest
 
+from twin.fit import shift_voltages
 from twin.logs import BASE_COLUMNS, read_log
 from twin.rig import load_rig
 from twin.synthetic import DEFAULT_PERTURBATION, perturbed_rig, synthetic_log
@@ -24,3 +27,30 @@ def test_synthetic_log_looks_like_a_rig_log(tmp_path):
     assert log.metadata["synthetic"]["truth"]["B_p"] == pytest.approx(1.3 * 0.8)
     assert log.metadata["experiment"]["name"] == "paper"
     assert len(log.metadata["controller"]["gains"]) == 6
+
+
+def test_truth_delay_is_whole_steps_for_the_whole_log(rig):
+    """5 ms is 5 physics steps throughout, also past 8 s where a plain 5 ms delay slips.
+
+    MuJoCo's delayed control is read at ``time - delay``; at a whole number of steps the
+    rounding of the accumulated time makes it pick the sample one step older from t = 8 s.
+    """
+    truth = perturbed_rig(rig)
+    values = truth.params.as_dict()
+    values.pop("g")
+    values["input_delay"] = 0.0
+    undelayed = load_rig(None, **values)
+    n = 9000  # control periods (s / 1000)
+    t = np.arange(n) * truth.params.control_period
+    v = np.column_stack([8 + 3 * np.sin(9 * t), 2 * np.sin(4 * t)])
+    steps = round(truth.params.input_delay / truth.params.timestep)
+    out = []
+    for model, ctrl in ((truth.model, v), (undelayed.model, shift_voltages(v, 0, n, steps))):
+        data = mujoco.MjData(model)
+        forces = np.empty((n, model.nu))
+        for k in range(n):
+            data.ctrl[:] = ctrl[k]
+            mujoco.mj_step(model, data)
+            forces[k] = data.actuator_force
+        out.append(forces)
+    np.testing.assert_array_equal(out[0], out[1])
