@@ -27,6 +27,36 @@ DASK_RUNS = 1000  # simulations of the Dask benchmark (issue #6)
 DASK_MAX_DURATION = 2.0  # s per Dask benchmark run: 1000 x 30 s is minutes on 2 cores
 
 
+_STEP_LOOP = (
+    "import time, mujoco\n"
+    "from twin.rig import load_rig\n"
+    "m = load_rig().model; d = mujoco.MjData(m); mujoco.mj_resetDataKeyframe(m, d, 0)\n"
+    "d.ctrl[:] = [12.0, 0.0]\n"
+    "t = time.perf_counter(); mujoco.mj_step(m, d, nstep={n}); print(time.perf_counter() - t)\n"
+)
+
+
+def parallel_ceiling(steps: int = 200_000) -> float:
+    """Throughput of two processes stepping MuJoCo at once over one process alone.
+
+    No threads, no Python per step, nothing shared: what this machine's two cores give two
+    independent MuJoCo loops (2.0 on two real cores; less where the cores share a physical
+    core or memory bandwidth). It bounds what any thread scaling can reach here.
+    """
+    import subprocess
+    import sys
+
+    code = _STEP_LOOP.format(n=steps)
+
+    def start() -> subprocess.Popen[str]:
+        return subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+
+    alone = float(start().communicate()[0])
+    pair = [start(), start()]
+    together = max(float(p.communicate()[0]) for p in pair)
+    return 2.0 * alone / together
+
+
 def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     """The paper's experiment on a batch of :data:`BATCH_SIMS` vs the serial loop.
 
@@ -44,8 +74,9 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     dict
         ``per_control_step_us`` (batch, 2 threads, per simulation), ``serial_us`` (the
         serial closed loop without log), ``ratio`` (target <= 0.5), ``threads_1_us``,
-        ``threads_2_us``, ``thread_speedup`` (target >= 1.7) and ``raw_mj_step_us``
-        (MuJoCo's own loop, :func:`twin.bench.raw_step_cost`).
+        ``threads_2_us``, ``thread_speedup`` (target >= 1.7), ``raw_mj_step_us``
+        (MuJoCo's own loop, :func:`twin.bench.raw_step_cost`) and ``two_process_ceiling``
+        (:func:`parallel_ceiling`, the machine's own bound on any 2-way speedup).
     """
     from twin.batch_sim import simulate_batch
     from twin.bench import excitation, raw_step_cost
@@ -89,6 +120,7 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
         "threads_2_us": t2 * 1e6,
         "thread_speedup": t1 / t2,
         "target_thread_speedup": 1.7,
+        "two_process_ceiling": parallel_ceiling(),
     }
 
 
