@@ -3,8 +3,9 @@
 :func:`run_on_rig` is :func:`twin.experiments.run_experiment` for any
 :class:`drivers.interface.RigInterface`: the loop of :func:`drivers.loop.run_loop` (paced by
 the rig, safe on every fault) with the controller built from the rig's parameters, then the
-same ``metrics.json`` and figures. A physical rig starts where it is (its rest pose), and
-disturbance torques cannot be injected, so those scenario fields are refused.
+same ``metrics.json`` and figures. A physical rig starts where it is (its rest pose), so an
+initial pose is refused; a disturbance scenario's torques go through the motors
+(:class:`InputDisturbance`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 
 from controllers import PAPER_TABLE_GAINS, HeliGains
 from drivers.interface import RigInterface
-from drivers.loop import STALE_AFTER_S, Pacing, run_loop
+from drivers.loop import STALE_AFTER_S, Controller, Pacing, run_loop
 from twin.errors import UserError
 from twin.experiments import (
     RunResult,
@@ -26,9 +27,46 @@ from twin.experiments import (
     run_metrics,
     write_figures,
 )
-from twin.rig import Rig
+from twin.rig import Rig, RigParams
+from twin.sim import Disturbance
 
-__all__ = ["run_on_rig"]
+__all__ = ["InputDisturbance", "run_on_rig"]
+
+
+class InputDisturbance:
+    """A controller whose voltages carry a disturbance torque through the motors.
+
+    A physical rig takes no external torque on command, so the disturbance scenario puts
+    ``K^-1 tau_d(t)`` on top of the controller's voltages (K the voltage-to-torque matrix):
+    the same torque on the axes as the twin's external torque, except that it passes the
+    voltage limits and, on yaw, the rigid body's ``cos(theta)``. The integrator has to reject
+    it all the same (paper, section "Disturbance Rejection"). Time is counted in updates,
+    one per rig tick (the loop also steps the controller for ticks whose samples were lost).
+    """
+
+    def __init__(self, controller: Controller, disturbance: Disturbance, params: RigParams):
+        self.controller = controller
+        self.disturbance = disturbance
+        (a, b), (c, d) = params.torque_matrix.tolist()
+        det = a * d - b * c
+        self._kinv = ((d / det, -b / det), (-c / det, a / det))
+        self.dt = params.control_period
+        self._k = 0
+
+    def reset(self, pitch: float, yaw: float) -> None:
+        """Reset the controller; the disturbance's clock starts at 0."""
+        self.controller.reset(pitch, yaw)
+        self._k = 0
+
+    def update(
+        self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
+    ) -> tuple[float, float]:
+        """The controller's voltages plus the disturbance's (V)."""
+        vp, vy = self.controller.update(pitch, yaw, pitch_ref, yaw_ref)
+        tp, ty = self.disturbance(self._k * self.dt)
+        self._k += 1
+        (a, b), (c, d) = self._kinv
+        return vp + a * tp + b * ty, vy + c * tp + d * ty
 
 
 def run_on_rig(
@@ -58,17 +96,16 @@ def run_on_rig(
     drivers.interface.RigFault
         One line saying what stopped the run (after 0 V, deactivation and a flushed log).
     UserError
-        For a scenario a physical rig cannot run.
+        For an initial pose: a physical rig starts where it is.
     """
-    if scenario.disturbance is not None:
-        raise UserError(
-            f"scenario {scenario.name!r} injects disturbance torques, which only the twin can do"
-        )
     if scenario.pitch0 is not None or scenario.yaw0 != 0.0:
         raise UserError("a rig starts where it is (its rest pose): drop the initial pose flags")
     gains = gains if gains is not None else PAPER_TABLE_GAINS
     options = dict(controller_options or {})
-    controller = make_controller(rig.params, gains, **options)
+    heli = make_controller(rig.params, gains, **options)
+    controller: Controller = heli
+    if scenario.disturbance is not None:
+        controller = InputDisturbance(heli, scenario.disturbance, rig.params)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     log_path = out / "log.csv"
@@ -80,7 +117,10 @@ def run_on_rig(
             "law": "Jacob & Khaneja general controller (PID for n = 2), shared/paper.tex",
             "gains": gains.as_list(),
             "options": options,
-            "config": controller_metadata_config(controller.config),
+            "config": controller_metadata_config(heli.config),
+            "disturbance": "through the motors (K^-1 tau_d added to the voltages)"
+            if scenario.disturbance is not None
+            else None,
         },
         "sample_rate": rig.params.control_rate,
         "pacing": pacing,

@@ -131,9 +131,20 @@ def test_the_twin_behind_the_interface_matches_the_twin(tmp_path, rig):
     assert np.sqrt(np.mean((a["pitch"][:n] - b["pitch"][:n]) ** 2)) < 0.5 * count
 
 
-def test_a_rig_cannot_take_disturbances(tmp_path, rig):
-    with (
-        open_rig({"kind": "twin"}, rig) as interface,
-        pytest.raises(UserError, match="only the twin"),
-    ):
-        run_on_rig(disturbance_scenario(), interface, rig, tmp_path)
+def test_disturbance_scenario_on_a_rig_goes_through_the_motors(tmp_path, rig):
+    """On a rig the disturbance torques ride on the voltages; the integrator rejects them."""
+    scenario = disturbance_scenario(26.0)
+    with open_rig({"kind": "twin"}, rig) as interface:
+        result = run_on_rig(scenario, interface, rig, tmp_path / "rig", figures=False,
+                            compare=False)
+    log = read_log(result.log)
+    # Right after the first step (12 s) the error jumps; by 20 s the integrator removed it.
+    hit = (log.t > 12.0) & (log.t < 13.0)
+    settled = (log.t > 18.0) & (log.t < 20.0)
+    assert np.max(np.abs(np.degrees(log["pitch"][hit]))) > 1.0
+    assert np.max(np.abs(np.degrees(log["pitch"][settled]))) < 0.15
+    # Settled, the applied voltages balance gravity again: the controller's own share moved
+    # by -K^-1 tau_d (1.5 V on pitch), the sum of both stayed where it was.
+    before = (log.t > 10.0) & (log.t < 12.0)
+    shift = np.mean(log["v_pitch"][settled]) - np.mean(log["v_pitch"][before])
+    assert abs(shift) < 0.05 * 0.3 / rig.params.K_pp
