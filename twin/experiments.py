@@ -163,8 +163,7 @@ def simulate(
     every = max(1, n // 100)
     for k in range(n):
         t = k * dt
-        th, ps, thd, psd = twin.true_state()
-        pitch, yaw = twin.measured()
+        th, ps, thd, psd, pitch, yaw = twin.sense()
         vp, vy = controller.update(pitch, yaw, r_p, r_y)
         if vp != vp or vy != vy:
             raise FloatingPointError(f"controller produced NaN at t = {t:.3f} s")

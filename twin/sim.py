@@ -16,7 +16,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from twin.calibration import EncoderCalibration, angle_to_counts
+from twin.calibration import EncoderCalibration, angle_to_counts, counts_to_angle
 from twin.errors import UserError
 from twin.rig import Rig, RigParams, load_rig
 
@@ -162,6 +162,35 @@ class Twin:
     def measured(self) -> tuple[float, float]:
         """(pitch, yaw) in radians as the encoders report them."""
         return self.calibration.angles(*self.counts())
+
+    def sense(self) -> tuple[float, float, float, float, float, float]:
+        """True state and encoder reading at once, for 1 kHz loops.
+
+        Returns ``(pitch, yaw, pitch_rate, yaw_rate, pitch_measured, yaw_measured)`` (rad,
+        rad/s), the same as :meth:`true_state` followed by :meth:`measured` (a test checks
+        it), in one call.
+        """
+        th, ps, thd, psd = self.true_state()
+        c = self.calibration
+        if self.encoder_noise > 0:
+            mp = th + self._rng.gauss(0.0, self.encoder_noise)
+            my = ps + self._rng.gauss(0.0, self.encoder_noise)
+        else:
+            mp, my = th, ps
+        return (
+            th,
+            ps,
+            thd,
+            psd,
+            counts_to_angle(
+                angle_to_counts(mp, c.pitch_cpr, c.pitch_sign, c.pitch_zero),
+                c.pitch_cpr, c.pitch_sign, c.pitch_zero,
+            ),
+            counts_to_angle(
+                angle_to_counts(my, c.yaw_cpr, c.yaw_sign, c.yaw_zero),
+                c.yaw_cpr, c.yaw_sign, c.yaw_zero,
+            ),
+        )  # fmt: skip
 
     # -- actuation ---------------------------------------------------------------------------
     def step(self, v_pitch: float, v_yaw: float) -> tuple[float, float]:

@@ -87,3 +87,12 @@ def test_positive_voltages_turn_axes_positive(rig):
     for _ in range(200):
         twin.step(vp, vy + 2.0)
     assert twin.yaw_rate > 0  # positive yaw voltage turns yaw positive
+
+
+def test_sense_is_true_state_and_measured(rig):
+    for noise in (0.0, 1e-3):
+        a, b = Twin(rig, encoder_noise=noise, seed=4), Twin(rig, encoder_noise=noise, seed=4)
+        for k in range(300):
+            a.step(11.0 + np.sin(k / 30), np.cos(k / 50))
+            b.step(11.0 + np.sin(k / 30), np.cos(k / 50))
+            assert a.sense() == (*b.true_state(), *b.measured())
