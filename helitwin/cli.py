@@ -203,7 +203,10 @@ def _summary(r: dict[str, Any]) -> str:
             f"{r['raw_mj_step_us']:.2f} us: ratio {r['ratio']:.2f} (target <= {r['target_ratio']})"
         )
         if "loop_without_log_us" in r:
-            line += f"; without the log {r['loop_without_log_ratio']:.2f}"
+            line += (
+                f"; without the log {r['loop_without_log_ratio']:.2f}, whole run with metrics "
+                f"{r['whole_run_ratio']:.2f}"
+            )
         return f"{name:<20} {line}"
     if "thread_speedup" in r:
         return (

@@ -92,16 +92,36 @@ def bench_replay(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
 
 
 def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
-    """The paper's experiment (controller + twin + log) vs raw mj_step on its own voltages."""
-    from twin.experiments import make_controller, paper_scenario, run_experiment, simulate
-    from twin.logs import read_log
+    """The paper's experiment, per control step, against raw mj_step on its own voltages.
+
+    Three figures: the loop with its 17-column log written as it goes (what a control step
+    costs), the loop alone, and the whole ``run_experiment`` (set-up, loop, log, and the
+    metrics read back from the CSV), all divided by the number of control periods.
+    """
+    from controllers import PAPER_TABLE_GAINS
+    from twin.experiments import (
+        CONTROL_COLUMNS,
+        make_controller,
+        paper_scenario,
+        run_experiment,
+        simulate,
+    )
+    from twin.logs import SIM_COLUMNS, LogWriter, read_log
 
     scenario = paper_scenario(duration)
     with tempfile.TemporaryDirectory() as tmp:
-        seconds = median_time(
+        whole = median_time(
             lambda: run_experiment(scenario, Path(tmp), rig, figures=False), repeats
         )
         log = read_log(Path(tmp) / "log.csv")
+        twin = Twin(rig)
+
+        def logged() -> None:
+            controller = make_controller(rig.params, PAPER_TABLE_GAINS)
+            with LogWriter(Path(tmp) / "bench.csv", (*SIM_COLUMNS, *CONTROL_COLUMNS)) as out:
+                simulate(twin, controller, scenario, out)
+
+        with_log = median_time(logged, repeats) / len(log)
     inp = ReplayInput(
         t=log.t,
         v_pitch=log["v_pitch"],
@@ -113,19 +133,19 @@ def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]
     raw = raw_step_cost(rig, inp, repeats)
 
     def loop_only() -> None:
-        from controllers import PAPER_TABLE_GAINS
-
-        simulate(Twin(rig), make_controller(rig.params, PAPER_TABLE_GAINS), scenario, None)
+        simulate(twin, make_controller(rig.params, PAPER_TABLE_GAINS), scenario, None)
 
     loop = median_time(loop_only, repeats) / len(log)
-    per_step = seconds / len(log)
+    per_run = whole / len(log)
     return {
         "name": "closed_loop_paper",
         "control_steps": len(log),
         "raw_mj_step_us": raw * 1e6,
-        "per_control_step_us": per_step * 1e6,
-        "ratio": per_step / raw,
+        "per_control_step_us": with_log * 1e6,
+        "ratio": with_log / raw,
         "loop_without_log_us": loop * 1e6,
         "loop_without_log_ratio": loop / raw,
+        "whole_run_us": per_run * 1e6,
+        "whole_run_ratio": per_run / raw,
         "target_ratio": 2.5,
     }

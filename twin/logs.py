@@ -10,11 +10,11 @@ the cost per row is one array assignment; it flushes what it has on close, on an
 and on Ctrl-C, so an interrupted run keeps its log up to that point, and the sidecar says how
 the run ended.
 
-Cost: the text formatting (about 0.45 us per value, Python's float formatting) is more than a
-physics step for a row of 17 columns, and a block written in the loop stalls it for a few
-milliseconds. Real-time loops therefore hand their blocks to a sink process
-(:mod:`twin.logsink`, ``background=True``) that formats them on the other core; the loop pays
-one array assignment per row.
+Values are written with nine decimals (:mod:`twin.csvfast`, about 0.1 us per value; Python's
+own float formatting takes 0.45 us, more than a physics step for a row of 17 columns). A block
+written in the loop still takes a millisecond or two, so real-time loops hand their blocks to
+a sink process (:mod:`twin.logsink`, ``background=True``) that writes them on the other core;
+the loop pays one array assignment per row.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
+from twin.csvfast import format_rows
 from twin.errors import UserError
-from twin.logsink import FMT
 
 _FRAME = struct.Struct("<Q")  # the sink's frame header: payload bytes
 
@@ -123,8 +123,10 @@ class LogWriter:
         self.metadata.setdefault("software", software_versions())
         self.metadata["columns"] = list(self.columns)
         self.metadata["status"] = "running"
-        self._block = np.empty((block_rows, len(self.columns)))
-        self._n = 0
+        # Rows wait as tuples (appending one costs 50 ns; writing 17 floats into a numpy row
+        # costs 1.5 us) and become an array once per block.
+        self._pending: list[Sequence[float]] = []
+        self._block_rows = block_rows
         self.rows = 0
         self._file = self.path.open("w", newline="")
         self._file.write(",".join(self.columns) + "\n")
@@ -142,9 +144,9 @@ class LogWriter:
 
     def append(self, row: Sequence[float]) -> None:
         """Add one row (values in column order)."""
-        self._block[self._n] = row
-        self._n += 1
-        if self._n == len(self._block):
+        pending = self._pending
+        pending.append(row)
+        if len(pending) >= self._block_rows:
             self.flush()
 
     def extend(self, rows: np.ndarray) -> None:
@@ -167,9 +169,12 @@ class LogWriter:
 
     def flush(self) -> None:
         """Append the buffered rows to the file."""
-        if self._n:
-            self._dump(self._block[: self._n])
-            self._n = 0
+        if self._pending:
+            rows = np.array(self._pending, dtype=float)
+            self._pending = []
+            if rows.ndim != 2 or rows.shape[1] != len(self.columns):
+                raise ValueError(f"log rows must have {len(self.columns)} values ({self.path})")
+            self._dump(rows)
 
     def update(self, **metadata: Any) -> None:
         """Add or replace sidecar entries (written at close)."""
@@ -213,12 +218,6 @@ class LogWriter:
             self.close("interrupted: Ctrl-C")
         else:
             self.close(f"interrupted: {exc_type.__name__}: {exc}")
-
-
-def format_rows(rows: np.ndarray) -> str:
-    """CSV text of rows, nine significant digits (``%.9g``), one line per row."""
-    line = ",".join([FMT] * rows.shape[1]) + "\n"
-    return "".join([line % tuple(r) for r in rows.tolist()])
 
 
 def _jsonable(value: Any) -> Any:

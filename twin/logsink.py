@@ -22,9 +22,10 @@ from typing import BinaryIO
 
 import numpy as np
 
-__all__ = ["FMT", "drain", "main"]
+from twin.csvfast import format_rows
 
-FMT = "%.9g"  # nine significant digits: 1e-9 relative, below any sensor's resolution
+__all__ = ["drain", "main"]
+
 _HEADER = struct.Struct("<Q")
 
 
@@ -51,7 +52,7 @@ def drain(stream: BinaryIO, path: str, ncols: int) -> int:
             payload = _read_exact(stream, nbytes)
             usable = len(payload) - len(payload) % (8 * ncols)
             block = np.frombuffer(payload[:usable], dtype="<f8").reshape(-1, ncols)
-            np.savetxt(out, block, delimiter=",", fmt=FMT)
+            out.write(format_rows(block))
             out.flush()
             rows += len(block)
             if usable < nbytes:  # the writer died mid-frame: keep the whole rows

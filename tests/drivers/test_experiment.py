@@ -135,8 +135,9 @@ def test_disturbance_scenario_on_a_rig_goes_through_the_motors(tmp_path, rig):
     """On a rig the disturbance torques ride on the voltages; the integrator rejects them."""
     scenario = disturbance_scenario(26.0)
     with open_rig({"kind": "twin"}, rig) as interface:
-        result = run_on_rig(scenario, interface, rig, tmp_path / "rig", figures=False,
-                            compare=False)
+        result = run_on_rig(
+            scenario, interface, rig, tmp_path / "rig", figures=False, compare=False
+        )
     log = read_log(result.log)
     # Right after the first step (12 s) the error jumps; by 20 s the integrator removed it.
     hit = (log.t > 12.0) & (log.t < 13.0)

@@ -33,10 +33,10 @@ def test_replay_equals_stepping_the_twin(tmp_path, rig):
     twin = Twin(rig)
     twin.reset(pitch=-0.3)
     for k in range(len(log)):
-        # The CSV keeps nine significant digits: the same state to that precision.
-        assert log["pitch_true"][k] == pytest.approx(twin.pitch, rel=1e-8, abs=1e-12)
-        assert log["yaw_true"][k] == pytest.approx(twin.yaw, rel=1e-8, abs=1e-12)
-        assert log["pitch"][k] == pytest.approx(twin.measured()[0], rel=1e-8, abs=1e-12)
+        # The CSV keeps nine decimals (twin/csvfast.py): the same state to that precision.
+        assert log["pitch_true"][k] == pytest.approx(twin.pitch, rel=0, abs=5.01e-10)
+        assert log["yaw_true"][k] == pytest.approx(twin.yaw, rel=0, abs=5.01e-10)
+        assert log["pitch"][k] == pytest.approx(twin.measured()[0], rel=0, abs=5.01e-10)
         v = (
             vp[min(int(k * twin.dt / 0.01 + 1e-9), len(t) - 1)],
             vy[min(int(k * twin.dt / 0.01 + 1e-9), len(t) - 1)],
