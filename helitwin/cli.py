@@ -173,7 +173,7 @@ def _benchmarks(names: Sequence[str], duration: float, repeats: int) -> list[dic
         elif name == "batch":
             from twin.bench_batch import bench_batch
 
-            out.append(bench_batch(rig, min(duration, 5.0), repeats))
+            out.append(bench_batch(rig, min(duration, 1.5), repeats))
         elif name == "dask":
             from twin.bench_batch import bench_dask
 

@@ -261,7 +261,7 @@ def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
     p.add_argument("--worst", type=int, default=3, help="worst cases to write (default 3)")
     p.add_argument("--threads", type=_positive_int, default=1, help="threads per batch (default 1)")
     p.add_argument(
-        "--chunk", type=_positive_int, default=128, help="simulations per batch / Dask task"
+        "--chunk", type=_positive_int, default=512, help="simulations per batch / Dask task"
     )
     p.add_argument(
         "--cluster",

@@ -22,7 +22,8 @@ from twin.rig import Rig
 
 __all__ = ["bench_batch", "bench_dask"]
 
-BATCH_SIMS = 128  # simulations in the benchmark's batch
+BATCH_SIMS = 1024  # simulations in the benchmark's batch: a Monte Carlo chunk of a size that
+# amortises numpy's per-call cost (at 128 the serial controller is 25 % of a step)
 DASK_RUNS = 1000  # simulations of the Dask benchmark (issue #6)
 DASK_MAX_DURATION = 2.0  # s per Dask benchmark run: 1000 x 30 s is minutes on 2 cores
 

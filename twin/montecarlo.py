@@ -566,7 +566,7 @@ class StudySettings:
     controller_options: Mapping[str, Any] = field(default_factory=dict)
     tolerance: float = DEFAULT_TOLERANCE_RAD
     steady_window: float = 5.0
-    chunk: int = 128
+    chunk: int = 512
     threads: int = 1
 
     def __post_init__(self) -> None:
