@@ -218,7 +218,8 @@ def _summary(r: dict[str, Any]) -> str:
     if "overhead" in r:
         return (
             f"{name:<20} {r.get('runs', '?')} runs: local {r['local_s']:.2f} s, Dask "
-            f"{r['dask_s']:.2f} s: overhead {100 * r['overhead']:+.0f} % (target < 15 %)"
+            f"{r['dask_s']:.2f} s: overhead {100 * r['overhead']:+.0f} % (target < 15 %); on "
+            f"one core each {100 * r['overhead_one_core']:+.0f} %"
         )
     if name.startswith("loop_"):
         return (

@@ -130,7 +130,7 @@ def bench_dask(
     duration: float,
     repeats: int,
     runs: int = DASK_RUNS,
-    chunk: int = 125,
+    chunk: int = 250,
     workers: int = 2,
 ) -> dict[str, Any]:
     """A study of ``runs`` simulations on a Dask ``LocalCluster`` vs the local batch.
@@ -144,7 +144,9 @@ def bench_dask(
     -------
     dict
         ``local_s``, ``dask_s`` (medians), ``overhead`` = ``dask_s / local_s - 1`` (target
-        < 0.15), ``per_control_step_us`` on the cluster, and the sizes.
+        < 0.15; negative here because two worker processes scale better than one process's
+        two threads), ``overhead_one_core`` (one worker with one thread against one local
+        thread: Dask's own cost), ``per_control_step_us`` on the cluster, and the sizes.
     """
     from dask.distributed import LocalCluster
 
@@ -168,6 +170,15 @@ def bench_dask(
         address = cluster.scheduler_address
         run_study(rig, replace(remote_settings, n=workers, chunk=1), cluster=address)  # warm-up
         remote = _median_time(lambda: run_study(rig, remote_settings, cluster=address), repeats)
+    # Same work on one core each way: what Dask itself costs (scheduling, pickling, results).
+    single = replace(settings, threads=1)
+    local_1 = _median_time(lambda: run_study(rig, single), repeats)
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        address = cluster.scheduler_address
+        run_study(rig, replace(single, n=1, chunk=1), cluster=address)  # warm-up
+        remote_1 = _median_time(lambda: run_study(rig, single, cluster=address), repeats)
     steps = runs * round(d / rig.params.control_period)
     return {
         "name": "dask_localcluster",
@@ -179,6 +190,9 @@ def bench_dask(
         "local_s": local,
         "dask_s": remote,
         "overhead": remote / local - 1.0,
+        "overhead_one_core": remote_1 / local_1 - 1.0,
+        "local_one_thread_s": local_1,
+        "dask_one_worker_s": remote_1,
         "target_overhead": 0.15,
         "per_control_step_us": remote / steps * 1e6,
         "local_per_control_step_us": local / steps * 1e6,
