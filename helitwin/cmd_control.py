@@ -204,7 +204,7 @@ def _print_metrics(metrics: dict[str, Any]) -> None:
     def fmt(value: Any, scale: float = 1.0, unit: str = "") -> str:
         return "n/a" if value is None else f"{value * scale:.3f}{unit}"
 
-    print(f"{metrics['scenario']}: {metrics['duration_s']:.1f} s simulated")
+    print(f"{metrics['scenario']}: {metrics['duration_s']:.1f} s")
     heads = ("overshoot", "rise", "settling", "ss error", "peak V", "saturated")
     print(f"  {'axis':<6} " + " ".join(f"{h:>10}" for h in heads))
     for axis in ("pitch", "yaw"):
