@@ -1,0 +1,1 @@
+"""The ``helitwin`` command line: ``cli`` builds the parser, ``cmd_*`` hold the subcommands."""

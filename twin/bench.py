@@ -23,14 +23,11 @@ from twin.rig import Rig
 from twin.sim import Twin
 
 __all__ = [
-    "Benchmark",
     "bench_closed_loop",
     "bench_replay",
     "excitation",
     "raw_step_cost",
 ]
-
-Benchmark = Callable[[Rig, float, int], dict[str, Any]]
 
 
 def excitation(rig: Rig, duration: float) -> ReplayInput:
