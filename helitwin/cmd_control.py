@@ -13,9 +13,23 @@ from twin.errors import UserError
 __all__ = ["register", "run_paper_report"]
 
 
+def _grid_size(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0 or value == 1:
+        raise argparse.ArgumentTypeError(f"expected 0 (no grid) or at least 2, got {value}")
+    return value
+
+
 def _spec(overshoot_pct: float, settling: float, factor: float, axis: str) -> Any:
     from controllers import AxisSpec
 
+    if not 0.0 < overshoot_pct < 100.0:
+        raise UserError(
+            f"{axis} overshoot: expected a percentage in (0, 100), got {overshoot_pct:g}"
+        )
     try:
         return AxisSpec(overshoot=overshoot_pct / 100.0, settling=settling, pole_factor=factor)
     except ValueError as exc:
@@ -475,7 +489,9 @@ def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
     p.set_defaults(handler=cmd_analyze)
     p.add_argument("--pitch-ref", type=float, default=0.0, metavar="DEG")
     p.add_argument("--yaw-ref", type=float, default=10.0, metavar="DEG")
-    p.add_argument("--grid", type=int, default=7, help="grid points per axis (0: no simulation)")
+    p.add_argument(
+        "--grid", type=_grid_size, default=7, help="grid points per axis (0: no simulation)"
+    )
     p.add_argument(
         "--yaw-span",
         type=positive_float,

@@ -66,3 +66,14 @@ def test_missing_replay_input_exit_code(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().endswith("file not found") and "Traceback" not in proc.stderr
+
+
+def test_overshoot_is_a_percentage(capsys):
+    assert main(["design", "--overshoot", "150", "--settling", "3"]) == 2
+    assert "expected a percentage in (0, 100), got 150" in capsys.readouterr().err
+
+
+def test_grid_size_is_checked():
+    with pytest.raises(SystemExit) as info:
+        main(["analyze", "--grid", "-1"])
+    assert info.value.code == 2
