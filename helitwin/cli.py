@@ -60,7 +60,8 @@ def load_rig_arg(args: argparse.Namespace) -> Any:
     return load_rig(args.rig) if getattr(args, "rig", None) else load_rig()
 
 
-def _print_json(obj: Any) -> None:
+def print_json(obj: Any) -> None:
+    """JSON for scripts: indented, strict (no NaN)."""
     print(json.dumps(obj, indent=2, allow_nan=False))
 
 
@@ -73,7 +74,7 @@ def cmd_rig(args: argparse.Namespace) -> int:
     if args.toml:
         sys.stdout.write(rig_to_toml(p))
     elif args.json:
-        _print_json({**p.as_dict(), "source": rig.source})
+        print_json({**p.as_dict(), "source": rig.source})
     else:
         print(f"rig {p.name}  ({rig.source})")
         for key, param in PARAMETERS.items():
@@ -124,7 +125,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         plot_overview(read_log(args.out), png, title=f"open-loop replay of {inp.source}")
         summary["plot"] = str(png)
     if args.json:
-        _print_json(summary)
+        print_json(summary)
     else:
         print(f"wrote {result.out} ({result.rows} rows, {result.duration:.3f} s)")
         if "plot" in summary:
@@ -255,7 +256,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         "results": results,
     }
     if args.json:
-        _print_json(report)
+        print_json(report)
     else:
         print(
             f"mujoco {report['mujoco']}; medians of {args.repeats}; ratios against a baseline "

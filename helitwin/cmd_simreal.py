@@ -7,18 +7,17 @@ user errors (the CLI's rule), 0 otherwise.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 __all__ = ["register"]
 
-DEFAULT_DBC = Path(__file__).resolve().parent.parent / "drivers" / "helitwin.dbc"
-
 
 def _print_json(obj: Any) -> None:
-    print(json.dumps(obj, indent=2, allow_nan=False))
+    from helitwin.cli import print_json
+
+    print_json(obj)
 
 
 # -- compare -------------------------------------------------------------------------------
@@ -88,8 +87,11 @@ def cmd_import(args: argparse.Namespace) -> int:
     else:
         if len(files) != 1:
             raise UserError("import: give one CAN log at a time")
-        cols = read_can_log(files[0], args.dbc, rig, node_id=args.node)
-        origin = {"format": "python-can log", "files": [str(files[0])], "dbc": str(args.dbc),
+        from drivers.can_protocol import DBC_PATH
+
+        dbc = args.dbc or DBC_PATH
+        cols = read_can_log(files[0], dbc, rig, node_id=args.node)
+        origin = {"format": "python-can log", "files": [str(files[0])], "dbc": str(dbc),
                   "node_id": args.node}  # fmt: skip
     out = write_imported(cols, args.out, rig, origin)
     n = len(cols["t"])
@@ -172,7 +174,7 @@ def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
     p.add_argument("files", nargs="+", help="MAT file(s), or one CAN log")
     p.add_argument("--out", required=True, help="the log to write (CSV + sidecar)")
     p.add_argument("--map", help="CHANNEL=[ARRAY/]ROW[:UNIT],... or a .toml file with [map]")
-    p.add_argument("--dbc", default=str(DEFAULT_DBC), help="DBC for CAN logs")
+    p.add_argument("--dbc", default=None, help="DBC for CAN logs (default: drivers/helitwin.dbc)")
     p.add_argument("--node", type=int, default=None, help="CAN node id (default: any node)")
     rig_flag(p)
     p.add_argument("--json", action="store_true", help="print a JSON summary")

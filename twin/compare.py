@@ -33,7 +33,7 @@ import numpy as np
 from scipy import signal as sps
 
 from twin.errors import UserError
-from twin.logs import Log, read_log
+from twin.logs import Log, jsonable, read_log
 from twin.metrics import axis_metrics
 from twin.rig import Rig
 
@@ -269,7 +269,7 @@ class Comparison:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary (``comparison.json``)."""
-        return _clean(
+        return jsonable(
             {
                 "label": self.label,
                 "real": str(self.real_path),
@@ -291,18 +291,6 @@ class Comparison:
                 "metadata": self.metadata,
             }
         )
-
-
-def _clean(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _period(log: Log) -> float:

@@ -48,6 +48,7 @@ __all__ = [
     "SIM_COLUMNS",
     "Log",
     "LogWriter",
+    "jsonable",
     "read_log",
     "sidecar_path",
     "software_versions",
@@ -200,7 +201,7 @@ class LogWriter:
         self._write_sidecar()
 
     def _write_sidecar(self) -> None:
-        text = json.dumps(_jsonable(self.metadata), indent=2, allow_nan=False)
+        text = json.dumps(jsonable(self.metadata), indent=2, allow_nan=False)
         sidecar_path(self.path).write_text(text + "\n")
 
     def __enter__(self) -> LogWriter:
@@ -220,14 +221,14 @@ class LogWriter:
             self.close(f"interrupted: {exc_type.__name__}: {exc}")
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
     """Metadata made JSON-safe: numpy scalars and arrays to Python, NaN/inf to None."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):

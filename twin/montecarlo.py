@@ -65,6 +65,7 @@ from controllers import PAPER_TABLE_GAINS, AxisSpec, HeliControllerConfig, HeliG
 from controllers.batch import BatchHeliController
 from twin.batch_sim import AXIS_METRICS, BatchDisturbance, simulate_batch
 from twin.errors import UserError
+from twin.logs import jsonable
 from twin.rig import PARAMETERS, Rig, RigParams, load_rig, rig_to_toml
 
 __all__ = [
@@ -886,17 +887,6 @@ def run_sweep(
 
 
 # -- reports -------------------------------------------------------------------------------
-def _clean(x: Any) -> Any:
-    """JSON-ready: numpy scalars to Python, non-finite floats to None."""
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.generic):
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def _distribution(values: np.ndarray, scale: float = 1.0) -> dict[str, Any]:
@@ -1074,7 +1064,7 @@ def summarize(result: StudyResult) -> dict[str, Any]:
         }
         for axis in ("pitch", "yaw")
     }
-    return _clean(
+    return jsonable(
         {
             "study": s.describe(),
             "rig": result.nominal.name,
@@ -1128,8 +1118,8 @@ def write_report(
         toml_path.write_text(rig_to_toml(case_rig(case).params))
         cmds = replay_commands(result, case, toml_path, json_path)
         doc = _case_document(result, i, rank, {"rig_toml": str(toml_path), **cmds})
-        json_path.write_text(json.dumps(_clean(doc), indent=2, allow_nan=False) + "\n")
-        worst_docs.append({k: v for k, v in _clean(doc).items() if k != "replay_data"})
+        json_path.write_text(json.dumps(jsonable(doc), indent=2, allow_nan=False) + "\n")
+        worst_docs.append({k: v for k, v in jsonable(doc).items() if k != "replay_data"})
         files += [toml_path, json_path]
     summary["worst"] = worst_docs
     summary["files"] = [str(f) for f in files]
@@ -1186,7 +1176,7 @@ def write_sweep_report(
                 ),
             }
         )
-    report: dict[str, Any] = _clean({"study": results[0].settings.describe(), "points": points})
+    report: dict[str, Any] = jsonable({"study": results[0].settings.describe(), "points": points})
     if figures:
         report["plot"] = str(_sweep_plot(results, out / "sweep.png"))
     (out / "sweep.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
@@ -1302,7 +1292,7 @@ def replay_case(
         m = axis_metrics(
             a[:, 0], a[:, col], ref, a[:, col + 4], vmax, y0=y0, steady_window=data["steady_window"]
         )
-        metrics[axis] = _clean(m.as_dict())
+        metrics[axis] = jsonable(m.as_dict())
     diff = 0.0
     for axis in ("pitch", "yaw"):
         for k, v in metrics[axis].items():
@@ -1322,7 +1312,7 @@ def replay_case(
         report["files"] = [
             str(f) for f in _write_replay(a, out_dir, rig, scenario, report, figures)
         ]
-    return _clean(report)
+    return jsonable(report)
 
 
 def _write_replay(
@@ -1342,7 +1332,7 @@ def _write_replay(
     meta = {"source": "sim", "experiment": scenario.describe(), "rig": rig.metadata()}
     with LogWriter(log_path, (*SIM_COLUMNS, *CONTROL_COLUMNS), meta) as log:
         log.extend(rows)
-    (out / "metrics.json").write_text(json.dumps(_clean(report), indent=2) + "\n")
+    (out / "metrics.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     files = [log_path, out / "metrics.json"]
     if figures:
         from twin.plots import plot_axis, plot_voltages
