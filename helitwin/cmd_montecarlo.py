@@ -64,6 +64,7 @@ def _gains(args: argparse.Namespace) -> Any:
 
 def _settings(args: argparse.Namespace) -> Any:
     from twin.montecarlo import (
+        DEFAULT_PERTURB,
         StudySettings,
         parse_disturbance,
         parse_initial,
@@ -75,7 +76,7 @@ def _settings(args: argparse.Namespace) -> Any:
     return StudySettings(
         n=args.n,
         seed=args.seed,
-        perturb=parse_perturb(args.perturb),
+        perturb=parse_perturb(args.perturb if args.perturb is not None else DEFAULT_PERTURB),
         initial=parse_initial(args.initial),
         disturbance=parse_disturbance(args.disturbance),
         pitch_ref=math.radians(args.pitch_ref),
@@ -218,7 +219,6 @@ class _OutAction(argparse.Action):
 def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
     """Add ``montecarlo`` to the helitwin parser."""
     from helitwin.cli import positive_float
-    from twin.montecarlo import DEFAULT_PERTURB
 
     p = sub.add_parser(
         "montecarlo",
@@ -233,9 +233,11 @@ def register(sub: argparse._SubParsersAction, rig_flag: Any) -> None:
     p.add_argument("--n", type=_positive_int, default=None, help="number of simulations")
     p.add_argument(
         "--perturb",
-        default=DEFAULT_PERTURB,
+        default=None,
         metavar="SPEC",
-        help=f"parameter distributions (default {DEFAULT_PERTURB.replace('%', '%%')})",
+        # twin.montecarlo imports MuJoCo: not at parser time, which every command pays.
+        help="parameter distributions (default: twin.montecarlo.DEFAULT_PERTURB, which the "
+        "summary's first line prints)",
     )
     p.add_argument("--initial", default="rest", metavar="SPEC", help="initial poses, deg")
     p.add_argument("--disturbance", default="none", metavar="SPEC", help="random torques")
