@@ -22,7 +22,7 @@ from twin.errors import UserError
 from twin.experiments import (
     RunResult,
     Scenario,
-    controller_metadata_config,
+    controller_metadata,
     make_controller,
     run_metrics,
     write_figures,
@@ -114,10 +114,7 @@ def run_on_rig(
         "experiment": scenario.describe(),
         "rig": rig.metadata(),
         "controller": {
-            "law": "Jacob & Khaneja general controller (PID for n = 2), shared/paper.tex",
-            "gains": gains.as_list(),
-            "options": options,
-            "config": controller_metadata_config(heli.config),
+            **controller_metadata(heli, options),
             "disturbance": "through the motors (K^-1 tau_d added to the voltages)"
             if scenario.disturbance is not None
             else None,

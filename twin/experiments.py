@@ -37,7 +37,7 @@ __all__ = [
     "CONTROL_COLUMNS",
     "RunResult",
     "Scenario",
-    "controller_metadata_config",
+    "controller_metadata",
     "design_gains",
     "disturbance_scenario",
     "make_controller",
@@ -258,11 +258,8 @@ def run_experiment(
         "experiment": scenario.describe(),
         "rig": rig.metadata(),
         "controller": {
-            "law": "Jacob & Khaneja general controller (PID for n = 2), shared/paper.tex",
-            "gains": gains.as_list(),
-            "options": {**options},
+            **controller_metadata(controller, options),
             "configured_from": configured.source,
-            "config": controller_metadata_config(controller.config),
         },
         "sample_rate": rig.params.control_rate,
         "encoder_noise_rad": encoder_noise,
@@ -282,10 +279,18 @@ def run_experiment(
     return result
 
 
-def controller_metadata_config(config: HeliControllerConfig) -> dict[str, Any]:
-    """A controller's settings, JSON-ready, for a sidecar."""
-    d = {k: v for k, v in asdict(config).items() if k != "gains"}
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+def controller_metadata(controller: HeliController, options: dict[str, Any]) -> dict[str, Any]:
+    """The sidecar's ``controller`` entry: the law, gains, options and settings.
+
+    The sidecar writer (:func:`twin.logs.jsonable`) turns an infinite reset time into null.
+    """
+    config = controller.config
+    return {
+        "law": "Jacob & Khaneja general controller (PID for n = 2), shared/paper.tex",
+        "gains": config.gains.as_list(),
+        "options": dict(options),
+        "config": {k: v for k, v in asdict(config).items() if k != "gains"},
+    }
 
 
 def write_figures(log_path: Path, out: Path, params: RigParams) -> list[Path]:
