@@ -28,26 +28,39 @@ def hold(t: float) -> tuple[float, float]:
 
 
 # The machine is shared (2 cores): a 20 ms scheduling stall of the emulator process is a
-# test-environment artefact, not what these tests check, so they allow 100 ms.
+# test-environment artefact, not what these tests check, so they allow 100 ms; the rig's
+# watchdog (50 ms by default) gets 200 ms in the runs that check something else (a stall of
+# the loop, emulator and sink sharing two cores measured over 50 ms in 1 of 10 slcan runs).
 STALE_S = 0.1
+WATCHDOG = ("--watchdog", "200")
 
 
 @pytest.mark.parametrize("transport", ["slcan", "serial"])
 def test_closed_loop_run(tmp_path, emulator, pd, transport):
-    emu = emulator("--transport", transport)
+    emu = emulator("--transport", transport, *WATCHDOG)
     with make_rig(transport, emu.device) as rig:
         result = run_loop(rig, pd, hold, 1.5, tmp_path / "run.csv", stale_after_s=STALE_S)
     log = read_log(tmp_path / "run.csv")
-    assert result.status == "complete" and len(log) > 1000
+    assert result.status == "complete" and len(log) == result.timing["periods"]
+    # Every rig tick up to the last logged one was a period of the loop or, when its sample
+    # came in behind a newer one, stepped the controller in catch-up (drivers/loop.py). How
+    # many are caught up depends on the machine's load: python-can's slcan reads the pty a
+    # byte per call, and this machine measured 8-50 % caught up (serial 2-8 %).
+    ticks = round(log.t[-1] / 1e-3) + 1
+    assert len(log) + result.timing["ticks_caught_up"] == ticks
+    assert ticks > 1450
+    assert len(log) > 500
     assert abs(log["pitch"][-300:]).max() < 0.05  # rad: held near the reference
     assert result.timing["period"]["p50_ms"] == pytest.approx(1.0, abs=0.5)
     stats = json.loads(emu.stop().strip().splitlines()[-1].removeprefix("emulator: "))
-    assert stats["frames_rx"] > 1000 and stats["watchdog_trips"] == 0
+    assert stats["frames_rx"] >= len(log) and stats["watchdog_trips"] == 0  # a command a period
 
 
 @pytest.mark.parametrize("transport", ["slcan", "serial"])
 def test_dropped_and_corrupted_frames_are_counted(tmp_path, emulator, pd, transport):
-    emu = emulator("--transport", transport, "--drop", "1", "--corrupt", "1", "--seed", "3")
+    emu = emulator(
+        "--transport", transport, "--drop", "1", "--corrupt", "1", "--seed", "3", *WATCHDOG
+    )
     with make_rig(transport, emu.device) as rig:
         result = run_loop(rig, pd, hold, 2.0, tmp_path / "run.csv", stale_after_s=STALE_S)
     assert result.status == "complete"
