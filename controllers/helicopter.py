@@ -157,6 +157,16 @@ class HeliController:
     config : HeliControllerConfig
         Gains, period, torque matrix, limits and options.
 
+    Attributes
+    ----------
+    pitch_torque, yaw_torque : float
+        Last unsaturated torque commands, N m (pitch with its bias, yaw after the tilt
+        compensation). Plain attributes, like :class:`controllers.BatchHeliController`'s,
+        because a 1 kHz loop logs them every period (a property costs a function call);
+        read them, never write them.
+    pitch_rate, yaw_rate : float
+        Last filtered rates ``z5``, ``z6``, rad/s.
+
     Notes
     -----
     One call of :meth:`update` at sample k, per axis (pitch shown; yaw has no bias):
@@ -205,8 +215,13 @@ class HeliController:
         "_bias_mode",
         "_config",
         "_dt",
-        "_filt_p",
-        "_filt_y",
+        "_fa1",
+        "_fa2",
+        "_fg",
+        "_fp1",
+        "_fp2",
+        "_fy1",
+        "_fy2",
         "_inv_k1tt",
         "_inv_k4tt",
         "_k1",
@@ -224,19 +239,19 @@ class HeliController:
         "_kyp",
         "_kyy",
         "_mgl",
-        "_rate_p",
-        "_rate_y",
         "_ref_p",
         "_ref_y",
         "_sat_p",
         "_sat_y",
         "_tilt",
-        "_torque_p",
-        "_torque_y",
         "_vmax_p",
         "_vmax_y",
         "_z1",
         "_z2",
+        "pitch_rate",
+        "pitch_torque",
+        "yaw_rate",
+        "yaw_torque",
     )
 
     def __init__(self, config: HeliControllerConfig) -> None:
@@ -266,8 +281,11 @@ class HeliController:
         self._a_ref_y = _prefilter_pole(config.yaw_prefilter_tau, config.dt)
         self._bias_mode = GRAVITY_BIAS_MODES.index(config.gravity_bias)  # 0 paper, 1 cos, 2 none
         self._tilt = config.compensate_tilt
-        self._filt_p = DerivativeFilter(config.dt, config.filter_cutoff, config.filter_damping)
-        self._filt_y = DerivativeFilter(config.dt, config.filter_cutoff, config.filter_damping)
+        # The derivative filter's biquad (DerivativeFilter, one for both axes), written out in
+        # update(): two method calls would cost a fifth of it. A test holds the two equal.
+        (self._fg, _, _), (_, self._fa1, self._fa2) = DerivativeFilter(
+            config.dt, config.filter_cutoff, config.filter_damping
+        ).coefficients
         self.reset(0.0, 0.0)
 
     @property
@@ -295,16 +313,17 @@ class HeliController:
         """
         pitch = float(pitch)
         yaw = float(yaw)
-        self._filt_p.reset(pitch)
-        self._filt_y.reset(yaw)
+        # DerivativeFilter.reset: the filter at rest on a constant input (output 0).
+        self._fp1 = self._fp2 = -self._fg * pitch
+        self._fy1 = self._fy2 = -self._fg * yaw
         self._ref_p = pitch if pitch_ref is None else float(pitch_ref)
         self._ref_y = yaw if yaw_ref is None else float(yaw_ref)
         self._z1 = 0.0
         self._z2 = 0.0
-        self._rate_p = 0.0
-        self._rate_y = 0.0
-        self._torque_p = 0.0
-        self._torque_y = 0.0
+        self.pitch_rate = 0.0
+        self.yaw_rate = 0.0
+        self.pitch_torque = 0.0
+        self.yaw_torque = 0.0
         self._sat_p = False
         self._sat_y = False
 
@@ -335,8 +354,14 @@ class HeliController:
         self._ref_p = r_p
         self._ref_y = r_y
         # 2. Rates z5, z6 from the measured angles.
-        rate_p = self._filt_p.update(pitch)
-        rate_y = self._filt_y.update(yaw)
+        #    (DerivativeFilter.update on each axis, transposed direct form II).
+        g, a1, a2 = self._fg, self._fa1, self._fa2
+        rate_p = g * pitch + self._fp1
+        self._fp1 = self._fp2 - a1 * rate_p
+        self._fp2 = -g * pitch - a2 * rate_p
+        rate_y = g * yaw + self._fy1
+        self._fy1 = self._fy2 - a1 * rate_y
+        self._fy2 = -g * yaw - a2 * rate_y
         # 3. Torques T_theta = -k1 z1 - k2 z3 - k3 z5, T_psi = -k4 z2 - k5 z4 - k6 z6.
         b = self._b
         t_p = -self._k1 * self._z1 - self._k2 * (pitch - b * r_p) - self._k3 * rate_p
@@ -385,23 +410,13 @@ class HeliController:
             self._z1 += dt * ((pitch - r_p) - dt_p * self._inv_k1tt)
         if self._k4 != 0.0:
             self._z2 += dt * ((yaw - r_y) - dt_y * self._inv_k4tt)
-        self._rate_p = rate_p
-        self._rate_y = rate_y
-        self._torque_p = t_p
-        self._torque_y = t_y
+        self.pitch_rate = rate_p
+        self.yaw_rate = rate_y
+        self.pitch_torque = t_p
+        self.yaw_torque = t_y
         self._sat_p = sat_p
         self._sat_y = sat_y
         return vs_p, vs_y
-
-    @property
-    def pitch_torque(self) -> float:
-        """Last unsaturated pitch torque command (with bias), N m."""
-        return self._torque_p
-
-    @property
-    def yaw_torque(self) -> float:
-        """Last unsaturated yaw torque command (after tilt compensation), N m."""
-        return self._torque_y
 
     @property
     def pitch_integral(self) -> float:
@@ -412,16 +427,6 @@ class HeliController:
     def yaw_integral(self) -> float:
         """Integral state ``z2 = int(psi - psi_d)``, rad s (used at the next step)."""
         return self._z2
-
-    @property
-    def pitch_rate(self) -> float:
-        """Last filtered pitch rate ``z5``, rad/s."""
-        return self._rate_p
-
-    @property
-    def yaw_rate(self) -> float:
-        """Last filtered yaw rate ``z6``, rad/s."""
-        return self._rate_y
 
     @property
     def pitch_reference(self) -> float:

@@ -19,6 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm
 
+from controllers.derivative_filter import DerivativeFilter
 from controllers.design import PAPER_TABLE_SPEC, HeliGains, helicopter_gains
 from controllers.helicopter import HeliController, HeliControllerConfig
 from controllers.stability import bias_torque
@@ -262,6 +263,21 @@ def test_reset_gives_zero_derivative_output(ref_rig, config) -> None:
         ctl.update(-0.7, 1.2, -0.7, 1.2)
         assert ctl.pitch_rate == 0.0 and ctl.yaw_rate == 0.0
     assert ctl.pitch_integral == 0.0 and ctl.yaw_integral == 0.0
+
+
+def test_rates_are_the_derivative_filter_of_the_measured_angles(config) -> None:
+    """update() writes the filter out inline; it must stay the DerivativeFilter, bit for bit."""
+    rng = np.random.default_rng(3)
+    angles = np.cumsum(rng.normal(0.0, 0.01, size=(500, 2)), axis=0) + np.array([-0.7, 0.3])
+    ctl = HeliController(config)
+    ctl.reset(*angles[0])
+    filters = [DerivativeFilter(DT, config.filter_cutoff, config.filter_damping) for _ in "py"]
+    for f, a0 in zip(filters, angles[0], strict=True):
+        f.reset(a0)
+    for pitch, yaw in angles:
+        ctl.update(pitch, yaw, 0.0, 0.0)
+        assert ctl.pitch_rate == filters[0].update(pitch)
+        assert ctl.yaw_rate == filters[1].update(yaw)
 
 
 def test_prefilter_is_a_first_order_lag_starting_at_the_measurement(config) -> None:
