@@ -158,9 +158,14 @@ BENCHES = ("replay", "closed_loop", "batch", "dask", "compare", "fit", "loops")
 QUICK = ("replay", "closed_loop", "batch", "compare")
 
 
-def _benchmarks(names: Sequence[str], duration: float, repeats: int) -> list[dict[str, Any]]:
+def _benchmarks(names: Sequence[str], duration: float | None, repeats: int) -> list[dict[str, Any]]:
+    """Run the named benchmarks; ``duration`` (simulated s) None keeps each one's default."""
     from twin.bench import bench_closed_loop, bench_replay
+    from twin.experiments import paper_scenario
     from twin.rig import load_rig
+
+    paper_s = paper_scenario().duration  # the closed loop runs the paper's whole experiment
+    sim_s = duration if duration is not None else 10.0
 
     rig = load_rig()
     out: list[dict[str, Any]] = []
@@ -168,17 +173,17 @@ def _benchmarks(names: Sequence[str], duration: float, repeats: int) -> list[dic
     for i, name in enumerate(names):
         progress(i / len(names))
         if name == "replay":
-            out.append(bench_replay(rig, duration, repeats))
+            out.append(bench_replay(rig, sim_s, repeats))
         elif name == "closed_loop":
-            out.append(bench_closed_loop(rig, duration, repeats))
+            out.append(bench_closed_loop(rig, duration or paper_s, max(repeats, 5)))
         elif name == "batch":
             from twin.bench_batch import bench_batch
 
-            out.append(bench_batch(rig, min(duration, 1.5), repeats))
+            out.append(bench_batch(rig, min(sim_s, 1.5), repeats))
         elif name == "dask":
             from twin.bench_batch import bench_dask
 
-            out.append(bench_dask(rig, duration, 1))
+            out.append(bench_dask(rig, sim_s, 1))
         elif name == "compare":
             from twin.bench_simreal import bench_compare
 
@@ -190,7 +195,7 @@ def _benchmarks(names: Sequence[str], duration: float, repeats: int) -> list[dic
         elif name == "loops":
             from drivers.bench_loop import bench_loops
 
-            out.extend(bench_loops(rig, min(duration, 10.0)))
+            out.extend(bench_loops(rig, min(sim_s, 10.0)))
     progress.done()
     return out
 
@@ -207,6 +212,11 @@ def _summary(r: dict[str, Any]) -> str:
             line += (
                 f"; without the log {r['loop_without_log_ratio']:.2f}, whole run with metrics "
                 f"{r['whole_run_ratio']:.2f}"
+            )
+        if "sink_cpu_us" in r:
+            line += (
+                f"; CPU per row {r['main_cpu_us']:.2f} us in the loop, "
+                f"{r['sink_cpu_us']:.2f} us in the log sink ({r['log_writer']})"
             )
         return f"{name:<20} {line}"
     if "thread_speedup" in r:
@@ -351,8 +361,15 @@ def build_parser() -> argparse.ArgumentParser:
     register_montecarlo(sub, rig_flag)
 
     p = add("bench", cmd_bench, "benchmarks: costs as ratios against baselines of the same run")
-    p.add_argument("--duration", type=positive_float, default=10.0, help="simulated s per run")
-    p.add_argument("--repeats", type=int, default=3, help="runs per figure (median)")
+    p.add_argument(
+        "--duration",
+        type=positive_float,
+        default=None,
+        help="simulated s per run (default 10; the closed loop runs the paper's 30)",
+    )
+    p.add_argument(
+        "--repeats", type=int, default=3, help="runs per figure (median; closed loop >= 5)"
+    )
     p.add_argument("--only", metavar="NAMES", help="comma-separated: " + ", ".join(BENCHES))
     p.add_argument("--quick", action="store_true", help="only " + ", ".join(QUICK))
     p.add_argument("--json", action="store_true", help="print the report as JSON")

@@ -7,6 +7,7 @@ MuJoCo's own loop (``mujoco.rollout`` over the same control sequence, no Python 
 
 from __future__ import annotations
 
+import os
 import statistics
 import tempfile
 import time
@@ -88,61 +89,124 @@ def bench_replay(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     }
 
 
+def paired_ratios(
+    baseline: Callable[[], Any], candidates: dict[str, Callable[[], Any]], repeats: int
+) -> tuple[dict[str, float], dict[str, float], float]:
+    """Time ``baseline`` and each candidate in turn, ``repeats`` rounds; median ratios.
+
+    Each round times the baseline and then every candidate, so a ratio compares runs a few
+    hundred milliseconds apart: a slow spell of this shared machine (run times here drift
+    by 30-50 %) slows both sides of a ratio instead of one figure.
+
+    Returns
+    -------
+    ratios, seconds, baseline_seconds
+        Per candidate the median over rounds of its time over the round's baseline time
+        and its median time (s); the baseline's median time (s).
+    """
+    ratios: dict[str, list[float]] = {name: [] for name in candidates}
+    times: dict[str, list[float]] = {name: [] for name in candidates}
+    base: list[float] = []
+    for _ in range(repeats):
+        b = median_time(baseline, 1)
+        base.append(b)
+        for name, fn in candidates.items():
+            c = median_time(fn, 1)
+            times[name].append(c)
+            ratios[name].append(c / b)
+    med = statistics.median
+    return (
+        {k: med(v) for k, v in ratios.items()},
+        {k: med(v) for k, v in times.items()},
+        med(base),
+    )
+
+
 def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     """The paper's experiment, per control step, against raw mj_step on its own voltages.
 
-    Three figures: the loop with its 17-column log written as it goes (what a control step
-    costs), the loop alone, and the whole ``run_experiment`` (set-up, loop, log, and the
-    metrics read back from the CSV), all divided by the number of control periods.
+    Three figures: the loop with its 17-column log written as ``run_experiment`` writes it
+    (what a control step costs), the loop alone, and the whole ``run_experiment`` (set-up,
+    loop, log, and the metrics read back from the CSV), all divided by the number of control
+    periods. The log is formatted by a forked sink process on the other core where one can
+    be forked (:mod:`twin.logsink`); ``main_cpu_us`` and ``sink_cpu_us`` say what each
+    process spent per row, so the use of the second core is visible.
     """
     from controllers import PAPER_TABLE_GAINS
     from twin.experiments import (
-        CONTROL_COLUMNS,
+        RUN_EXTRA_COLUMNS,
         make_controller,
         paper_scenario,
         run_experiment,
         simulate,
     )
-    from twin.logs import SIM_COLUMNS, LogWriter, read_log
+    from twin.logs import LogWriter, read_log
 
     scenario = paper_scenario(duration)
     with tempfile.TemporaryDirectory() as tmp:
-        whole = median_time(
-            lambda: run_experiment(scenario, Path(tmp), rig, figures=False), repeats
-        )
+        run_experiment(scenario, Path(tmp), rig, figures=False)
         log = read_log(Path(tmp) / "log.csv")
+        inp = ReplayInput(
+            t=log.t,
+            v_pitch=log["v_pitch"],
+            v_yaw=log["v_yaw"],
+            pitch0=None,
+            yaw0=0.0,
+            source="paper",
+        )
         twin = Twin(rig)
+        m, d = twin.model, twin.data
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(m, spec))
+        twin.reset(pitch=None)
+        mujoco.mj_getState(m, d, state, spec)
+        ctrl = np.repeat(np.c_[inp.v_pitch, inp.v_yaw], twin.substeps, axis=0)[None]
+        out_state = np.empty((1, ctrl.shape[1], state.size))
+        out_sens = np.empty((1, ctrl.shape[1], m.nsensordata))
+        cpu = {"main": 0.0, "sink": 0.0, "runs": 0}
+
+        def raw() -> None:
+            rollout.rollout(m, [d], state[None], ctrl, state=out_state, sensordata=out_sens)
 
         def logged() -> None:
             controller = make_controller(rig.params, PAPER_TABLE_GAINS)
-            with LogWriter(Path(tmp) / "bench.csv", (*SIM_COLUMNS, *CONTROL_COLUMNS)) as out:
+            before = os.times()
+            path = Path(tmp) / "bench.csv"
+            with LogWriter(path, RUN_EXTRA_COLUMNS, background="auto") as out:
                 simulate(twin, controller, scenario, out)
+            after = os.times()
+            cpu["main"] += after.user + after.system - before.user - before.system
+            cpu["sink"] += (
+                after.children_user
+                + after.children_system
+                - before.children_user
+                - before.children_system
+            )
+            cpu["runs"] += 1
 
-        with_log = median_time(logged, repeats) / len(log)
-    inp = ReplayInput(
-        t=log.t,
-        v_pitch=log["v_pitch"],
-        v_yaw=log["v_yaw"],
-        pitch0=None,
-        yaw0=0.0,
-        source="paper",
-    )
-    raw = raw_step_cost(rig, inp, repeats)
+        def loop_only() -> None:
+            simulate(twin, make_controller(rig.params, PAPER_TABLE_GAINS), scenario, None)
 
-    def loop_only() -> None:
-        simulate(twin, make_controller(rig.params, PAPER_TABLE_GAINS), scenario, None)
+        def whole() -> None:
+            run_experiment(scenario, Path(tmp), rig, figures=False)
 
-    loop = median_time(loop_only, repeats) / len(log)
-    per_run = whole / len(log)
+        ratios, seconds, raw_s = paired_ratios(
+            raw, {"logged": logged, "loop": loop_only, "whole": whole}, repeats
+        )
+    n = len(log)
+    rows = n * max(cpu["runs"], 1)
     return {
         "name": "closed_loop_paper",
-        "control_steps": len(log),
-        "raw_mj_step_us": raw * 1e6,
-        "per_control_step_us": with_log * 1e6,
-        "ratio": with_log / raw,
-        "loop_without_log_us": loop * 1e6,
-        "loop_without_log_ratio": loop / raw,
-        "whole_run_us": per_run * 1e6,
-        "whole_run_ratio": per_run / raw,
+        "control_steps": n,
+        "raw_mj_step_us": raw_s / n * 1e6,
+        "per_control_step_us": seconds["logged"] / n * 1e6,
+        "ratio": ratios["logged"],
+        "loop_without_log_us": seconds["loop"] / n * 1e6,
+        "loop_without_log_ratio": ratios["loop"],
+        "whole_run_us": seconds["whole"] / n * 1e6,
+        "whole_run_ratio": ratios["whole"],
+        "main_cpu_us": cpu["main"] / rows * 1e6,
+        "sink_cpu_us": cpu["sink"] / rows * 1e6,
+        "log_writer": log.metadata.get("log_writer"),
         "target_ratio": 2.5,
     }

@@ -28,13 +28,14 @@ from controllers import (
     helicopter_gains,
 )
 from twin.disturbance import PiecewiseConstant
-from twin.logs import SIM_COLUMNS, LogWriter, read_log
+from twin.logs import SIM_COLUMNS, LogWriter, PackedRows, read_log
 from twin.metrics import axis_metrics
 from twin.rig import Rig, RigParams, load_rig
 from twin.sim import Twin
 
 __all__ = [
     "CONTROL_COLUMNS",
+    "RUN_EXTRA_COLUMNS",
     "RunResult",
     "Scenario",
     "controller_metadata",
@@ -57,6 +58,8 @@ CONTROL_COLUMNS = (
     "tau_dist_pitch",  # N m, external disturbance torque
     "tau_dist_yaw",  # N m
 )
+RUN_EXTRA_COLUMNS = (*SIM_COLUMNS, *CONTROL_COLUMNS)
+"""The columns :func:`simulate` logs after :data:`twin.logs.BASE_COLUMNS`."""
 
 
 @dataclass(frozen=True)
@@ -145,12 +148,14 @@ def simulate(
     twin: Twin,
     controller: HeliController,
     scenario: Scenario,
-    log: LogWriter | None,
+    log: PackedRows | None,
     progress: Callable[[float], None] | None = None,
 ) -> None:
     """Run ``scenario`` in ``twin`` with ``controller``, appending every period to ``log``.
 
-    With ``log=None`` nothing is recorded (for sweeps that only need the final state).
+    ``log`` is a :class:`twin.logs.LogWriter` or a :class:`twin.logs.RowBuffer` with
+    :data:`RUN_EXTRA_COLUMNS` as its extra columns; with ``log=None`` nothing is recorded
+    (for sweeps that only need the final state).
     """
     twin.disturbance = scenario.disturbance
     twin.reset(pitch=scenario.pitch0, yaw=scenario.yaw0)
@@ -161,25 +166,45 @@ def simulate(
     dist = scenario.disturbance
     dt = twin.dt
     every = max(1, n // 100)
-    for k in range(n):
-        t = k * dt
-        th, ps, thd, psd, pitch, yaw = twin.sense()
-        vp, vy = controller.update(pitch, yaw, r_p, r_y)
-        if vp != vp or vy != vy:
-            raise FloatingPointError(f"controller produced NaN at t = {t:.3f} s")
-        vp, vy = twin.step(vp, vy)
-        if progress is not None and k % every == 0:
-            progress(k / n)
-        if log is None:
-            continue
-        d = dist(t) if dist is not None else (0.0, 0.0)
-        log.append(
-            (
+    # Bound methods and constants as locals, and rows packed straight into a reusable buffer
+    # (LogWriter.append_packed): this loop runs 1000 times per simulated second.
+    sense, update, step = twin.sense, controller.update, twin.step
+    if log is not None:
+        pack, row_bytes = log.row_struct.pack_into, log.row_struct.size
+        buffer = bytearray(row_bytes * log.block_rows)
+    else:
+        pack, row_bytes, buffer = None, 0, bytearray()
+    full = len(buffer)
+    offset = 0
+    d_p = d_y = 0.0  # disturbance torques (N m), logged
+    try:
+        for k in range(n):
+            th, ps, thd, psd, pitch, yaw = sense()
+            vp, vy = update(pitch, yaw, r_p, r_y)
+            if vp != vp or vy != vy:
+                raise FloatingPointError(f"controller produced NaN at t = {k * dt:.3f} s")
+            vp, vy = step(vp, vy)
+            if progress is not None and k % every == 0:
+                progress(k / n)
+            if pack is None:
+                continue
+            t = k * dt
+            if dist is not None:
+                d_p, d_y = dist(t)
+            pack(
+                buffer, offset,
                 t, pitch, yaw, r_p, r_y, vp, vy, th, ps, thd, psd,
                 controller.pitch_torque, controller.yaw_torque,
-                controller.pitch_rate, controller.yaw_rate, d[0], d[1],
-            )
-        )  # fmt: skip
+                controller.pitch_rate, controller.yaw_rate, d_p, d_y,
+            )  # fmt: skip
+            offset += row_bytes
+            if offset == full:
+                assert log is not None
+                log.append_packed(buffer)
+                offset = 0
+    finally:  # an interrupted run keeps every row it made
+        if log is not None and offset:
+            log.append_packed(memoryview(buffer)[:offset])
 
 
 def run_metrics(path: Path, params: RigParams, scenario: Scenario) -> dict[str, Any]:
@@ -265,8 +290,7 @@ def run_experiment(
         "encoder_noise_rad": encoder_noise,
         "seed": seed,
     }
-    columns = (*SIM_COLUMNS, *CONTROL_COLUMNS)
-    with LogWriter(log_path, columns, meta) as log:
+    with LogWriter(log_path, RUN_EXTRA_COLUMNS, meta, background="auto") as log:
         simulate(twin, controller, scenario, log, progress)
         warnings = twin.warnings()
         log.update(mujoco_warnings=warnings)

@@ -5,49 +5,49 @@ Columns (SI units, radians): ``t, pitch, yaw, pitch_ref, yaw_ref, v_pitch, v_yaw
 then any extras; a simulation log also carries the true state ``pitch_true, yaw_true,
 pitch_rate_true, yaw_rate_true``. ``run.csv`` has its metadata in ``run.json``.
 
-:class:`LogWriter` buffers rows in a numpy block and appends each full block to the file, so
-the cost per row is one array assignment; it flushes what it has on close, on an exception
-and on Ctrl-C, so an interrupted run keeps its log up to that point, and the sidecar says how
-the run ended.
+:class:`LogWriter` takes rows one at a time, as lists, or packed as float64 bytes
+(:meth:`LogWriter.append_packed`, what the simulation loop uses) and appends each full block
+to the file; it flushes what it has on close, on an exception and on Ctrl-C, so an
+interrupted run keeps its log up to that point, and the sidecar says how the run ended.
+:class:`RowBuffer` takes the same packed rows and keeps them in memory.
 
 Values are written with nine decimals (:mod:`twin.csvfast`, about 0.1 us per value; Python's
 own float formatting takes 0.45 us, more than a physics step for a row of 17 columns). A block
-written in the loop still takes a millisecond or two, so real-time loops hand their blocks to
-a sink process (:mod:`twin.logsink`, ``background=True``) that writes them on the other core;
-the loop pays one array assignment per row.
+written in the loop still takes two milliseconds, so loops hand their blocks to a sink process
+(:mod:`twin.logsink`, ``background=True`` or ``"auto"``) that writes them on the other core;
+the loop pays for building its rows and one pipe write a block.
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import datetime as _dt
 import functools
+import itertools
 import json
 import math
 import platform
 import struct
-import subprocess
-import sys
 import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
 from twin.csvfast import format_rows
 from twin.errors import UserError
-
-_FRAME = struct.Struct("<Q")  # the sink's frame header: payload bytes
+from twin.logsink import Sink, can_fork
 
 __all__ = [
     "BASE_COLUMNS",
     "SIM_COLUMNS",
     "Log",
     "LogWriter",
+    "PackedRows",
+    "RowBuffer",
     "jsonable",
     "read_log",
     "sidecar_path",
@@ -83,6 +83,56 @@ def software_versions() -> dict[str, str]:
     return dict(_versions())
 
 
+class PackedRows(Protocol):
+    """What a loop that packs its rows writes to: a :class:`LogWriter` or a :class:`RowBuffer`."""
+
+    row_struct: struct.Struct
+
+    @property
+    def block_rows(self) -> int:
+        """Rows a loop packs before it hands them over."""
+        ...
+
+    def append_packed(self, data: bytes | bytearray | memoryview) -> None:
+        """Take whole rows packed with :attr:`row_struct`; ``data`` may be reused after."""
+        ...
+
+
+class RowBuffer:
+    """Rows kept in memory instead of a file, for runs whose samples are wanted as an array.
+
+    Parameters
+    ----------
+    extra_columns
+        Columns after :data:`BASE_COLUMNS`, as for :class:`LogWriter`.
+    block_rows
+        Rows a loop packs before it hands them over.
+    """
+
+    def __init__(self, extra_columns: Sequence[str] = (), block_rows: int = 1000) -> None:
+        self.columns = (*BASE_COLUMNS, *extra_columns)
+        self.row_struct = struct.Struct(f"<{len(self.columns)}d")
+        self._block_rows = block_rows
+        self._chunks: list[bytes] = []
+
+    @property
+    def block_rows(self) -> int:
+        """Rows a loop packs before it hands them over."""
+        return self._block_rows
+
+    def append_packed(self, data: bytes | bytearray | memoryview) -> None:
+        """Keep whole rows packed with :attr:`row_struct` (copied: ``data`` may be reused)."""
+        chunk = bytes(data)
+        if len(chunk) % self.row_struct.size:
+            raise ValueError(f"packed rows must be whole rows of {self.row_struct.size} bytes")
+        self._chunks.append(chunk)
+
+    def array(self) -> np.ndarray:
+        """The rows so far, shape (rows, columns)."""
+        data = np.frombuffer(b"".join(self._chunks), dtype="<f8")
+        return data.reshape(-1, len(self.columns)).copy()
+
+
 class LogWriter:
     """Write a log row by row; use as a context manager.
 
@@ -96,12 +146,15 @@ class LogWriter:
         JSON-ready metadata for the sidecar (rig, source, controller, ...). ``start_time``,
         ``software`` and ``columns`` are added.
     block_rows
-        Rows buffered before they are appended to the file.
-    background
+        Rows buffered before they are appended to the file; by default 1000 in process and
+        250 with a sink.
+    background : bool or "auto"
         Format and write the blocks in a sink process (:mod:`twin.logsink`) on the other
-        core, so a real-time loop never stalls on text formatting. It costs a process start
-        (about 0.2 s) and does not make an as-fast-as-possible simulation faster (the sink
-        formats no faster than the loop does), so simulations leave it off.
+        core, so the loop never stalls on text formatting (2 us a row of 17 columns, close
+        to a physics step). ``"auto"`` uses a sink only where it can be forked (a few ms;
+        see :func:`twin.logsink.can_fork`) and writes in process otherwise: what
+        simulations use. ``True`` always uses one, starting an interpreter (0.2 s) when it
+        cannot fork: what real-time rig loops use.
     """
 
     def __init__(
@@ -109,8 +162,8 @@ class LogWriter:
         path: str | Path,
         extra_columns: Sequence[str] = (),
         metadata: dict[str, Any] | None = None,
-        block_rows: int = 1000,
-        background: bool = False,
+        block_rows: int | None = None,
+        background: bool | Literal["auto"] = False,
     ) -> None:
         self.path = Path(path)
         self.columns = (*BASE_COLUMNS, *extra_columns)
@@ -127,19 +180,24 @@ class LogWriter:
         # Rows wait as tuples (appending one costs 50 ns; writing 17 floats into a numpy row
         # costs 1.5 us) and become an array once per block.
         self._pending: list[Sequence[float]] = []
-        self._block_rows = block_rows
+        self.row_struct = struct.Struct(f"<{len(self.columns)}d")  # a row for append_packed
+        self._block_rows = block_rows or 0  # set below, once the writer's kind is known
         self.rows = 0
         self._file = self.path.open("w", newline="")
         self._file.write(",".join(self.columns) + "\n")
         self._file.flush()
-        self._sink: subprocess.Popen[bytes] | None = None
+        self._sink: Sink | None = None
+        if background == "auto":
+            background = can_fork()
         if background:
             self._file.close()
-            self._sink = subprocess.Popen(
-                [sys.executable, "-m", "twin.logsink", str(self.path), str(len(self.columns))],
-                stdin=subprocess.PIPE,
-            )
-        self.metadata["log_writer"] = "sink process" if background else "in process"
+            self._sink = Sink(str(self.path), len(self.columns))
+        if not self._block_rows:
+            # In process a block stalls the loop while it is formatted (2 ms per 1000 rows of
+            # 17 columns); a sink formats in parallel, and its last block is what close() waits
+            # for, so it gets small blocks.
+            self._block_rows = 250 if self._sink else 1000
+        self.metadata["log_writer"] = self._sink.kind if self._sink else "in process"
         self._closed = False
         self._write_sidecar()
 
@@ -150,6 +208,42 @@ class LogWriter:
         if len(pending) >= self._block_rows:
             self.flush()
 
+    def append_rows(self, rows: list[Sequence[float]]) -> None:
+        """Add a list of rows (each in column order) at once.
+
+        For 1 kHz loops: appending to a list of their own and handing it over every
+        :attr:`block_rows` rows saves a method call per row.
+        """
+        self._pending.extend(rows)
+        if len(self._pending) >= self._block_rows:
+            self.flush()
+
+    def append_packed(self, data: bytes | bytearray | memoryview) -> None:
+        """Add whole rows packed with :attr:`row_struct` (little-endian float64 each).
+
+        The cheapest way in for a 1 kHz loop: ``row_struct.pack_into(buffer, offset, *values)``
+        costs half of building a tuple and converting it later. ``data`` may be reused once
+        this returns.
+        """
+        nbytes = memoryview(data).nbytes
+        if nbytes % self.row_struct.size:
+            raise ValueError(
+                f"packed log data must be whole rows of {self.row_struct.size} bytes ({self.path})"
+            )
+        if not nbytes:
+            return
+        self.flush()  # rows appended before come first
+        if self._sink is not None:
+            self._sink.send_bytes(data)
+            self.rows += nbytes // self.row_struct.size
+        else:
+            self._dump(np.frombuffer(data, dtype="<f8").reshape(-1, len(self.columns)))
+
+    @property
+    def block_rows(self) -> int:
+        """Rows buffered before they go to the file (or the sink)."""
+        return self._block_rows
+
     def extend(self, rows: np.ndarray) -> None:
         """Add many rows at once ((n, ncolumns) array)."""
         self.flush()
@@ -159,10 +253,7 @@ class LogWriter:
         if not len(rows):
             return
         if self._sink is not None:
-            assert self._sink.stdin is not None
-            data = np.ascontiguousarray(rows, dtype="<f8").tobytes()
-            self._sink.stdin.write(_FRAME.pack(len(data)) + data)
-            self._sink.stdin.flush()
+            self._sink.send(rows)
         else:
             self._file.write(format_rows(rows))
             self._file.flush()
@@ -170,12 +261,15 @@ class LogWriter:
 
     def flush(self) -> None:
         """Append the buffered rows to the file."""
-        if self._pending:
-            rows = np.array(self._pending, dtype=float)
+        pending = self._pending
+        if pending:
             self._pending = []
-            if rows.ndim != 2 or rows.shape[1] != len(self.columns):
-                raise ValueError(f"log rows must have {len(self.columns)} values ({self.path})")
-            self._dump(rows)
+            ncols = len(self.columns)
+            if set(map(len, pending)) != {ncols}:
+                raise ValueError(f"log rows must have {ncols} values ({self.path})")
+            # fromiter over the chained rows: a third faster than numpy.array(pending)
+            flat = np.fromiter(itertools.chain.from_iterable(pending), float, len(pending) * ncols)
+            self._dump(flat.reshape(-1, ncols))
 
     def update(self, **metadata: Any) -> None:
         """Add or replace sidecar entries (written at close)."""
@@ -190,10 +284,7 @@ class LogWriter:
             self.flush()
         finally:
             if self._sink is not None:
-                assert self._sink.stdin is not None
-                with contextlib.suppress(BrokenPipeError):
-                    self._sink.stdin.close()
-                self._sink.wait()
+                self._sink.close()
             self._file.close()
         self.metadata["status"] = status
         self.metadata["rows"] = self.rows

@@ -1233,7 +1233,8 @@ def replay_case(
         ``metrics`` (the replay's, :data:`twin.batch_sim.AXIS_METRICS` per axis),
         ``study_metrics`` (the batch's, from the file) and ``max_metric_difference``.
     """
-    from twin.experiments import Scenario, simulate
+    from twin.experiments import RUN_EXTRA_COLUMNS, Scenario, simulate
+    from twin.logs import RowBuffer
     from twin.metrics import axis_metrics
     from twin.sim import Twin
 
@@ -1274,15 +1275,10 @@ def replay_case(
         yaw0,
         dist,
     )
-    rows: list[tuple[float, ...]] = []
-
-    class _Rows:
-        def append(self, row: tuple[float, ...]) -> None:
-            rows.append(row)
-
+    rows = RowBuffer(RUN_EXTRA_COLUMNS)
     twin = Twin(rig)
-    simulate(twin, controller, scenario, _Rows())  # type: ignore[arg-type]
-    a = np.array(rows)
+    simulate(twin, controller, scenario, rows)
+    a = rows.array()
     p = rig.params
     metrics = {}
     for axis, col, ref, y0, vmax in (
@@ -1323,14 +1319,14 @@ def _write_replay(
     report: dict[str, Any],
     figures: bool,
 ) -> list[Path]:
-    from twin.experiments import CONTROL_COLUMNS
-    from twin.logs import SIM_COLUMNS, LogWriter, read_log
+    from twin.experiments import RUN_EXTRA_COLUMNS
+    from twin.logs import LogWriter, read_log
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     log_path = out / "log.csv"
     meta = {"source": "sim", "experiment": scenario.describe(), "rig": rig.metadata()}
-    with LogWriter(log_path, (*SIM_COLUMNS, *CONTROL_COLUMNS), meta) as log:
+    with LogWriter(log_path, RUN_EXTRA_COLUMNS, meta) as log:
         log.extend(rows)
     (out / "metrics.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     files = [log_path, out / "metrics.json"]

@@ -16,11 +16,13 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from twin.calibration import EncoderCalibration, angle_to_counts, counts_to_angle
+from twin.calibration import _EDGE_TOL, EncoderCalibration, angle_to_counts
 from twin.errors import UserError
 from twin.rig import Rig, RigParams, load_rig
 
 __all__ = ["Disturbance", "Twin"]
+
+_TWO_PI = 2.0 * math.pi
 
 # A disturbance maps time (s) to external torques (N m) on (pitch, yaw).
 Disturbance = Callable[[float], tuple[float, float]]
@@ -66,6 +68,16 @@ class Twin:
         self._vmax = (self.params.v_pitch_max, self.params.v_yaw_max)
         self._qadr = {j: self._address(j, "jnt_qposadr") for j in ("pitch", "yaw")}
         self._vadr = {j: self._address(j, "jnt_dofadr") for j in ("pitch", "yaw")}
+        # For sense(): addresses with -1 for a locked axis, and each encoder's
+        # (sign, cpr, zero, 2 pi / cpr) in the order of counts_to_angle's formula.
+        self._sense_idx = tuple(-1 if a is None else a for a in self._qadr.values())
+        self._rate_idx = tuple(-1 if a is None else a for a in self._vadr.values())
+        c = self.calibration
+        self._enc = (
+            (c.pitch_sign, c.pitch_cpr, c.pitch_zero, 2.0 * math.pi / c.pitch_cpr),
+            (c.yaw_sign, c.yaw_cpr, c.yaw_zero, 2.0 * math.pi / c.yaw_cpr),
+        )
+        self._mj_step = mujoco.mj_step
         self.reset()
 
     def _address(self, joint: str, table: str) -> int | None:
@@ -103,10 +115,11 @@ class Twin:
         self.clipped = False
         self.applied = (0.0, 0.0)
         mujoco.mj_forward(self.model, self.data)
-        # Views into MjData, cached: each attribute access on MjData builds a new array.
-        self._ctrl = self.data.ctrl
-        self._qpos = self.data.qpos
-        self._qvel = self.data.qvel
+        # Views into MjData, cached: each attribute access on MjData builds a new array, and a
+        # memoryview reads and writes single elements in half the time numpy takes.
+        self._ctrl: memoryview[float] = memoryview(self.data.ctrl)
+        self._qpos: memoryview[float] = memoryview(self.data.qpos)
+        self._qvel: memoryview[float] = memoryview(self.data.qvel)
         self._qfrc = self.data.qfrc_applied
 
     @property
@@ -168,29 +181,31 @@ class Twin:
 
         Returns ``(pitch, yaw, pitch_rate, yaw_rate, pitch_measured, yaw_measured)`` (rad,
         rad/s), the same as :meth:`true_state` followed by :meth:`measured` (a test checks
-        it), in one call.
+        it, bit for bit), in one call: one ``tolist()`` per MjData array and
+        :func:`twin.calibration.angle_to_counts`/``counts_to_angle`` written out inline.
         """
-        th, ps, thd, psd = self.true_state()
-        c = self.calibration
+        q = self._qpos.tolist()
+        v = self._qvel.tolist()
+        ip, iy = self._sense_idx
+        th = q[ip] if ip >= 0 else 0.0
+        ps = q[iy] if iy >= 0 else 0.0
+        thd = v[self._rate_idx[0]] if ip >= 0 else 0.0
+        psd = v[self._rate_idx[1]] if iy >= 0 else 0.0
         if self.encoder_noise > 0:
             mp = th + self._rng.gauss(0.0, self.encoder_noise)
             my = ps + self._rng.gauss(0.0, self.encoder_noise)
         else:
             mp, my = th, ps
+        (sp, cp, zp, rp), (sy, cy, zy, ry) = self._enc
+        floor = math.floor
         return (
             th,
             ps,
             thd,
             psd,
-            counts_to_angle(
-                angle_to_counts(mp, c.pitch_cpr, c.pitch_sign, c.pitch_zero),
-                c.pitch_cpr, c.pitch_sign, c.pitch_zero,
-            ),
-            counts_to_angle(
-                angle_to_counts(my, c.yaw_cpr, c.yaw_sign, c.yaw_zero),
-                c.yaw_cpr, c.yaw_sign, c.yaw_zero,
-            ),
-        )  # fmt: skip
+            zp + sp * floor(sp * (mp - zp) * cp / _TWO_PI + _EDGE_TOL) * rp,
+            zy + sy * floor(sy * (my - zy) * cy / _TWO_PI + _EDGE_TOL) * ry,
+        )
 
     # -- actuation ---------------------------------------------------------------------------
     def step(self, v_pitch: float, v_yaw: float) -> tuple[float, float]:
@@ -211,11 +226,11 @@ class Twin:
         if self.disturbance is not None:
             self._apply_disturbance(self.time)
         if self.substeps == 1:
-            mujoco.mj_step(self.model, self.data)
+            self._mj_step(self.model, self.data)
         else:
-            mujoco.mj_step(self.model, self.data, self.substeps)
-        self.applied = (vp, vy)
-        return vp, vy
+            self._mj_step(self.model, self.data, self.substeps)
+        applied = self.applied = (vp, vy)
+        return applied
 
     def _apply_disturbance(self, t: float) -> None:
         assert self.disturbance is not None

@@ -11,7 +11,8 @@ from controllers import PAPER_TABLE_GAINS
 from controllers.batch import BatchHeliController
 from twin.batch_sim import AXIS_METRICS, BatchDisturbance, simulate_batch
 from twin.errors import UserError
-from twin.experiments import Scenario, make_controller, simulate
+from twin.experiments import RUN_EXTRA_COLUMNS, Scenario, make_controller, simulate
+from twin.logs import RowBuffer
 from twin.metrics import axis_metrics
 from twin.rig import load_rig
 from twin.sim import Twin
@@ -55,15 +56,10 @@ def _scalar(setup: dict[str, object], i: int) -> np.ndarray:
     rig = setup["rigs"][i]  # type: ignore[index]
     dist = setup["dist"].case(i)  # type: ignore[attr-defined]
     scenario = Scenario("t", 0.0, YAW_REF, DURATION, PITCH0[i], YAW0[i], dist)
-    rows: list[tuple[float, ...]] = []
-
-    class Rows:
-        def append(self, row: tuple[float, ...]) -> None:
-            rows.append(row)
-
+    rows = RowBuffer(RUN_EXTRA_COLUMNS, block_rows=100)
     controller = make_controller(setup["nominal"].params, PAPER_TABLE_GAINS)  # type: ignore[attr-defined]
-    simulate(Twin(rig), controller, scenario, Rows())  # type: ignore[arg-type]
-    return np.array(rows)
+    simulate(Twin(rig), controller, scenario, rows)
+    return rows.array()
 
 
 @pytest.mark.parametrize("i", range(3))

@@ -6,6 +6,7 @@ import control
 import numpy as np
 import pytest
 
+import twin.logs
 from controllers import PAPER_TABLE_GAINS
 from twin.experiments import (
     disturbance_scenario,
@@ -100,3 +101,29 @@ def test_setpoint_weight_zero_removes_most_overshoot(tmp_path):
     )
     assert paper.metrics["yaw"]["overshoot_percent"] > 10.0
     assert ipd.metrics["yaw"]["overshoot_percent"] < 0.3 * paper.metrics["yaw"]["overshoot_percent"]
+
+
+def test_interrupted_experiment_keeps_every_row_up_to_the_interrupt(tmp_path, monkeypatch):
+    """Ctrl-C at 40 % of a run: the log (written by a sink process) holds every period
+    simulated before it, equal to the same rows of an uninterrupted run."""
+    # A sink even when an earlier test left a thread running (Dask keeps one): the sink
+    # is then started, not forked (tests/twin/test_logsink.py covers both).
+    monkeypatch.setattr(twin.logs, "can_fork", lambda: True)
+    scenario = paper_scenario(2.0)
+    full = read_log(run_experiment(scenario, tmp_path / "full", figures=False).log)
+    interrupted_at = []
+
+    def progress(fraction: float) -> None:
+        if fraction >= 0.4:
+            interrupted_at.append(fraction)
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(scenario, tmp_path / "cut", figures=False, progress=progress)
+    cut = read_log(tmp_path / "cut" / "log.csv")
+    assert cut.metadata["status"] == "interrupted: Ctrl-C"
+    assert cut.metadata["log_writer"] in ("forked sink process", "sink process")
+    rows = round(interrupted_at[0] * len(full))  # periods done when progress ran
+    assert len(cut) == rows == cut.metadata["rows"]
+    for name, values in cut.columns.items():
+        np.testing.assert_array_equal(values, full[name][:rows])

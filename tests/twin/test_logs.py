@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from twin.errors import UserError
-from twin.logs import BASE_COLUMNS, LogWriter, read_log, sidecar_path
+from twin.logs import BASE_COLUMNS, LogWriter, RowBuffer, read_log, sidecar_path
 
 
 def test_write_and_read_back(tmp_path):
@@ -113,3 +113,45 @@ def test_sink_keeps_sent_blocks_when_the_writer_is_killed(tmp_path):
             break
         time.sleep(0.05)
     assert len(read_log(path)) == 300  # three full blocks reached the sink
+
+
+@pytest.mark.parametrize("background", [False, True])
+def test_packed_rows_tuples_and_arrays_write_the_same_file(tmp_path, background):
+    rows = np.random.default_rng(1).normal(size=(613, 8))
+    rows[:, 0] = np.arange(613) * 1e-3
+    ref = tmp_path / "ref.csv"
+    with LogWriter(ref, ("x",)) as log:
+        log.extend(rows)
+    path = tmp_path / "mixed.csv"
+    with LogWriter(path, ("x",), background=background, block_rows=50) as log:
+        packed = bytearray(log.row_struct.size * 100)
+        for k in range(100):  # rows 0..99 packed into one buffer
+            log.row_struct.pack_into(packed, k * log.row_struct.size, *rows[k])
+        log.append_packed(packed)
+        for row in rows[100:400]:
+            log.append(tuple(row))
+        log.append_rows([tuple(r) for r in rows[400:600]])
+        log.append_packed(memoryview(rows[600:].copy()).cast("B"))
+    assert path.read_text() == ref.read_text()
+    assert json.loads(sidecar_path(path).read_text())["rows"] == 613
+
+
+def test_packed_data_must_be_whole_rows(tmp_path):
+    with LogWriter(tmp_path / "run.csv") as log:
+        with pytest.raises(ValueError, match="whole rows of 56 bytes"):
+            log.append_packed(bytes(57))
+
+
+def test_row_buffer_keeps_packed_rows_as_the_array_they_were():
+    rows = np.random.default_rng(2).normal(size=(37, 9))
+    buf = RowBuffer(("a", "b"), block_rows=10)
+    assert buf.columns[-2:] == ("a", "b") and buf.block_rows == 10
+    packed = bytearray(buf.row_struct.size * 10)
+    for start in range(0, 37, 10):
+        block = rows[start : start + 10]
+        for k, row in enumerate(block):
+            buf.row_struct.pack_into(packed, k * buf.row_struct.size, *row)
+        buf.append_packed(memoryview(packed)[: len(block) * buf.row_struct.size])
+    np.testing.assert_array_equal(buf.array(), rows)
+    with pytest.raises(ValueError, match="whole rows of 72 bytes"):
+        buf.append_packed(bytes(71))
