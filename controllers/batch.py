@@ -32,9 +32,11 @@ from controllers.helicopter import GRAVITY_BIAS_MODES, MIN_TILT_COS, HeliControl
 __all__ = ["BatchHeliController"]
 
 
-def _cos(x: np.ndarray) -> np.ndarray:
+def _cos(x: np.ndarray | float) -> np.ndarray | float:
     """``math.cos`` element by element: the scalar controller's values to the bit."""
-    return np.array([math.cos(v) for v in x.tolist()], dtype=float)
+    if np.ndim(x) == 0:  # one reference for the whole batch
+        return math.cos(float(x))
+    return np.array([math.cos(v) for v in np.asarray(x).tolist()], dtype=float)
 
 
 class BatchHeliController:
@@ -147,6 +149,16 @@ class BatchHeliController:
         self._a2 = col([den[2] for _, den in coef])
         zero = np.zeros(self.nsim)
         self._s1p, self._s2p, self._s1y, self._s2y = zero.copy(), zero.copy(), zero.copy(), zero
+        # Negated constants (negation is exact) and what holds for every simulation, so that
+        # update() skips the masks and multiplications that would not change a bit.
+        self._nk1, self._nk4 = -self._k1, -self._k4
+        self._ng = -self._g
+        self._nvmax_p, self._nvmax_y = -self._vmax_p, -self._vmax_y
+        self._plain_p = not self._a_ref_p.any()  # no prefilter: r = the reference itself
+        self._plain_y = not self._a_ref_y.any()
+        self._weight_one = bool((self._b == 1.0).all())  # b r = r
+        self._all_paper = bool(self._bias_paper.all())
+        self._all_int = bool(self._int_p.all() and self._int_y.all())
         self.reset(np.zeros(self.nsim), np.zeros(self.nsim))
 
     @classmethod
@@ -201,8 +213,12 @@ class BatchHeliController:
         self._s2p = -self._g * pitch
         self._s1y = -self._g * yaw
         self._s2y = -self._g * yaw
-        self._ref_p = pitch.copy() if pitch_ref is None else self._vector(pitch_ref, "pitch_ref")
-        self._ref_y = yaw.copy() if yaw_ref is None else self._vector(yaw_ref, "yaw_ref")
+        self._ref_p: np.ndarray | float = (
+            pitch.copy() if pitch_ref is None else self._vector(pitch_ref, "pitch_ref")
+        )
+        self._ref_y: np.ndarray | float = (
+            yaw.copy() if yaw_ref is None else self._vector(yaw_ref, "yaw_ref")
+        )
         n = self.nsim
         self._z1 = np.zeros(n)
         self._z2 = np.zeros(n)
@@ -234,56 +250,85 @@ class BatchHeliController:
         tuple of ndarray
             ``(v_pitch, v_yaw)``, V, each ``(nsim,)``, within each simulation's limits.
         """
-        # 1. Reference prefilters.
-        a = self._a_ref_p
-        r_p = a * self._ref_p + (1.0 - a) * pitch_ref
-        a = self._a_ref_y
-        r_y = a * self._ref_y + (1.0 - a) * yaw_ref
+        # Where every simulation takes the same branch the mask is skipped, and an operation
+        # that cannot change a bit (1.0 * r, x - 0.0 * y) is left out; the doubles are the
+        # general path's (tests/controllers/test_batch.py holds them to the scalar ones).
+        # 1. Reference prefilters (a = 0.0: r = 0.0 * r_prev + 1.0 * ref = ref).
+        if self._plain_p:
+            r_p = pitch_ref
+        else:
+            a = self._a_ref_p
+            r_p = a * self._ref_p + (1.0 - a) * pitch_ref
+        if self._plain_y:
+            r_y = yaw_ref
+        else:
+            a = self._a_ref_y
+            r_y = a * self._ref_y + (1.0 - a) * yaw_ref
         self._ref_p = r_p
         self._ref_y = r_y
         # 2. Rates z5, z6: Tustin derivative filter (controllers.derivative_filter).
-        g = self._g
-        rate_p = g * pitch + self._s1p
-        self._s1p = self._s2p - self._a1 * rate_p
-        self._s2p = -g * pitch - self._a2 * rate_p
-        rate_y = g * yaw + self._s1y
-        self._s1y = self._s2y - self._a1 * rate_y
-        self._s2y = -g * yaw - self._a2 * rate_y
+        rate_p, self._s1p, self._s2p = self._rate(pitch, self._s1p, self._s2p)
+        rate_y, self._s1y, self._s2y = self._rate(yaw, self._s1y, self._s2y)
         # 3. Torques T_theta = -k1 z1 - k2 z3 - k3 z5, T_psi = -k4 z2 - k5 z4 - k6 z6.
-        b = self._b
-        t_p = -self._k1 * self._z1 - self._k2 * (pitch - b * r_p) - self._k3 * rate_p
-        t_y = -self._k4 * self._z2 - self._k5 * (yaw - b * r_y) - self._k6 * rate_y
+        if self._weight_one:
+            e_p = pitch - r_p  # z3 with b = 1, also the integrand of z1
+            e_y = yaw - r_y
+            w_p, w_y = e_p, e_y
+        else:
+            b = self._b
+            e_p, e_y = pitch - r_p, yaw - r_y
+            w_p, w_y = pitch - b * r_p, yaw - b * r_y
+        t_p = self._nk1 * self._z1
+        t_p -= self._k2 * w_p
+        t_p -= self._k3 * rate_p
+        t_y = self._nk4 * self._z2
+        t_y -= self._k5 * w_y
+        t_y -= self._k6 * rate_y
         # Gravity bias, Eq. (stateNL): m g l (1 - theta_d^2 / 2), or m g l cos(theta_d).
-        bias = np.where(self._bias_paper, self._mgl * (1.0 - 0.5 * r_p * r_p), 0.0)
-        if self._any_cos:
-            bias = np.where(self._bias_cos, self._mgl * _cos(r_p), bias)
-        t_p = np.where(self._bias_paper | self._bias_cos, t_p + bias, t_p)
+        if self._all_paper:
+            t_p += self._mgl * (1.0 - 0.5 * r_p * r_p)
+        else:
+            bias = np.where(self._bias_paper, self._mgl * (1.0 - 0.5 * r_p * r_p), 0.0)
+            if self._any_cos:
+                bias = np.where(self._bias_cos, self._mgl * _cos(r_p), bias)
+            t_p = np.where(self._bias_paper | self._bias_cos, t_p + bias, t_p)
         if self._any_tilt:
             tilt = np.where(self._tilt, np.maximum(_cos(pitch), MIN_TILT_COS), 1.0)
             t_y = np.where(self._tilt, t_y / tilt, t_y)
         else:
             tilt = None
         # 4. Decoupling V = K^-1 T and saturation.
-        v_p = self._kinv_pp * t_p + self._kinv_py * t_y
-        v_y = self._kinv_yp * t_p + self._kinv_yy * t_y
-        sat_p = (v_p > self._vmax_p) | (v_p < -self._vmax_p)
-        sat_y = (v_y > self._vmax_y) | (v_y < -self._vmax_y)
-        vs_p = np.minimum(np.maximum(v_p, -self._vmax_p), self._vmax_p)
-        vs_y = np.minimum(np.maximum(v_y, -self._vmax_y), self._vmax_y)
+        v_p = self._kinv_pp * t_p
+        v_p += self._kinv_py * t_y
+        v_y = self._kinv_yp * t_p
+        v_y += self._kinv_yy * t_y
+        sat_p = v_p > self._vmax_p
+        sat_p |= v_p < self._nvmax_p
+        sat_y = v_y > self._vmax_y
+        sat_y |= v_y < self._nvmax_y
+        vs_p = np.maximum(v_p, self._nvmax_p, out=v_p)
+        np.minimum(vs_p, self._vmax_p, out=vs_p)
+        vs_y = np.maximum(v_y, self._nvmax_y, out=v_y)
+        np.minimum(vs_y, self._vmax_y, out=vs_y)
         # 5. Back-calculation anti-windup on the torques of the applied voltages.
         sat = sat_p | sat_y
-        dt_p = np.where(sat, self._kpp * vs_p + self._kpy * vs_y - t_p, 0.0)
-        dt_y = self._kyp * vs_p + self._kyy * vs_y - t_y
-        if tilt is not None:
-            dt_y = np.where(self._tilt, dt_y * tilt, dt_y)
-        dt_y = np.where(sat, dt_y, 0.0)
         dt = self.dt
-        self._z1 = np.where(
-            self._int_p, self._z1 + dt * ((pitch - r_p) - dt_p * self._inv_k1tt), self._z1
-        )
-        self._z2 = np.where(
-            self._int_y, self._z2 + dt * ((yaw - r_y) - dt_y * self._inv_k4tt), self._z2
-        )
+        if sat.any():
+            dt_p = np.where(sat, self._kpp * vs_p + self._kpy * vs_y - t_p, 0.0)
+            dt_y = self._kyp * vs_p + self._kyy * vs_y - t_y
+            if tilt is not None:
+                dt_y = np.where(self._tilt, dt_y * tilt, dt_y)
+            dt_y = np.where(sat, dt_y, 0.0)
+            u_p = e_p - dt_p * self._inv_k1tt
+            u_y = e_y - dt_y * self._inv_k4tt
+        else:  # no back-calculation anywhere: e - 0.0 * c is e
+            u_p, u_y = e_p, e_y
+        if self._all_int:
+            self._z1 = self._z1 + dt * u_p
+            self._z2 = self._z2 + dt * u_y
+        else:
+            self._z1 = np.where(self._int_p, self._z1 + dt * u_p, self._z1)
+            self._z2 = np.where(self._int_y, self._z2 + dt * u_y, self._z2)
         self.pitch_rate = rate_p
         self.yaw_rate = rate_y
         self.pitch_torque = t_p
@@ -291,6 +336,22 @@ class BatchHeliController:
         self.pitch_saturated = sat_p
         self.yaw_saturated = sat_y
         return vs_p, vs_y
+
+    def _rate(
+        self, x: np.ndarray, s1: np.ndarray, s2: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step of the derivative filter's transposed direct form II: rate, new states.
+
+        ``rate = g x + s1``, ``s1' = s2 - a1 rate``, ``s2' = -g x - a2 rate``, in the order of
+        :meth:`controllers.DerivativeFilter.update`.
+        """
+        rate = self._g * x
+        rate += s1
+        s1 = self._a1 * rate
+        np.subtract(s2, s1, out=s1)
+        s2 = self._ng * x
+        s2 -= self._a2 * rate
+        return rate, s1, s2
 
     @property
     def pitch_integral(self) -> np.ndarray:
@@ -305,12 +366,12 @@ class BatchHeliController:
     @property
     def pitch_reference(self) -> np.ndarray:
         """Last (prefiltered) pitch references, rad, (nsim,)."""
-        return self._ref_p
+        return self._vector(self._ref_p, "pitch_ref")
 
     @property
     def yaw_reference(self) -> np.ndarray:
         """Last (prefiltered) yaw references, rad, (nsim,)."""
-        return self._ref_y
+        return self._vector(self._ref_y, "yaw_ref")
 
 
 def _inv_k_tt(k: float, reset_time: float) -> float:

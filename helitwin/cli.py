@@ -224,7 +224,8 @@ def _summary(r: dict[str, Any]) -> str:
             f"{name:<20} {r['per_control_step_us']:.2f} us per simulated step vs serial "
             f"{r['serial_us']:.2f} us: ratio {r['ratio']:.2f} (target <= {r['target_ratio']}); "
             f"1 -> 2 threads {r['thread_speedup']:.2f}x (target >= {r['target_thread_speedup']}; "
-            f"two independent MuJoCo processes reach {r['two_process_ceiling']:.2f}x here)"
+            f"two independent MuJoCo processes reach {r['two_process_ceiling']:.2f}x here, so "
+            f"{100 * r['thread_efficiency']:.0f} % of what this machine gives)"
         )
     if "overhead" in r:
         return (

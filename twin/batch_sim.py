@@ -14,6 +14,12 @@ numpy controller is bit-identical to the scalar one (see :mod:`controllers.batch
 simulation of a batch gives the doubles of ``Twin`` + ``HeliController``, whatever the number
 of threads and whichever other simulations share its batch.
 
+Threads: ``nthread`` lanes, each a contiguous share of the simulations with a one-thread
+``Batch`` and a controller of its own, in Python threads. ``Batch.step`` releases the GIL, so a
+lane's numpy runs while the others step; one ``Batch`` with MuJoCo's threads would leave the
+controller between two steps serial (a tenth of a step at 1024 simulations), and 2 threads
+would give 1.4-1.5x instead of the machine's ~1.8x (``helitwin bench --only batch``).
+
 Metrics are accumulated as the run goes, in blocks of :data:`BLOCK_STEPS` control periods, with
 the definitions of :func:`twin.metrics.axis_metrics` (a test checks them against it), so a
 batch needs memory for its state only, not for ``nsim x steps`` samples.
@@ -21,7 +27,9 @@ batch needs memory for its state only, not for ``nsim x steps`` samples.
 
 from __future__ import annotations
 
+import itertools
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -166,43 +174,57 @@ class _AxisAccumulator:
         self.count = 0
 
     def feed(self, k0: int, t: np.ndarray, y: np.ndarray, v: np.ndarray) -> None:
-        """Samples ``k0 .. k0 + B - 1``: times ``t`` (B,), angles ``y`` and voltages ``v``."""
-        x = (y - self.y0[:, None]) / self.safe_step[:, None]
-        self.xmax = np.maximum(self.xmax, x.max(axis=1))
-        xx = np.concatenate([self.prev_x[:, None], x], axis=1)
-        tt = np.concatenate([[self.prev_t], t])
+        """Samples ``k0 .. k0 + B - 1``: times ``t`` (B,), angles ``y`` and voltages ``v``.
+
+        ``y`` and ``v`` are step-major, ``(B, nsim)``: a block that fits in the cache, whose
+        rows the loop writes one per period.
+        """
+        x = y - self.y0
+        x /= self.safe_step
+        np.maximum(self.xmax, x.max(axis=0), out=self.xmax)
         for level, first in self.cross.items():
-            above = x >= level
-            new = np.isnan(first) & above.any(axis=1)
-            if new.any():
-                rows = np.flatnonzero(new)
-                j = above[rows].argmax(axis=1)  # first sample at or above the level
-                if not self.started:
-                    at_start = j == 0
-                else:
-                    at_start = np.zeros(rows.size, dtype=bool)
-                x0, x1 = xx[rows, j], xx[rows, j + 1]
-                t0, t1 = tt[j], tt[j + 1]
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    interp = t0 + (level - x0) / (x1 - x0) * (t1 - t0)
-                first[rows] = np.where(at_start, t[0], interp)
-        outside = np.abs(x - 1.0) > self.band
-        has = outside.any(axis=1)
-        last = outside.shape[1] - 1 - outside[:, ::-1].argmax(axis=1)
+            pending = np.flatnonzero(np.isnan(first))  # not yet crossed: shrinks to nothing
+            if not pending.size:
+                continue
+            xp = x if pending.size == x.shape[1] else x[:, pending]
+            above = xp >= level
+            hit = above.any(axis=0)
+            if not hit.any():
+                continue
+            cols = np.flatnonzero(hit)
+            rows = pending[cols]
+            j = above[:, cols].argmax(axis=0)  # first sample at or above the level
+            x1 = xp[j, cols]
+            prev = j > 0
+            x0 = np.where(prev, xp[np.maximum(j - 1, 0), cols], self.prev_x[rows])
+            t1 = t[j]
+            t0 = np.where(prev, t[np.maximum(j - 1, 0)], self.prev_t)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                interp = t0 + (level - x0) / (x1 - x0) * (t1 - t0)
+            at_start = (j == 0) & (not self.started)
+            first[rows] = np.where(at_start, t[0], interp)
+        dev = x - 1.0
+        np.abs(dev, out=dev)
+        outside = dev > self.band
+        has = outside.any(axis=0)
+        last = outside.shape[0] - 1 - outside[::-1].argmax(axis=0)
         self.last_out = np.where(has, k0 + last, self.last_out)
         tail = t >= self.tail_from
         if tail.any():
-            err = np.abs(y[:, tail] - self.ref)
-            # A sequential sum (cumsum), not numpy's pairwise one, whose grouping may depend
-            # on the number of rows: the result must not depend on the batch's size.
-            self.tail_sum += np.cumsum(err, axis=1)[:, -1]
-            self.tail_n += int(tail.sum())
-            self.tail_max = np.maximum(self.tail_max, err.max(axis=1))
+            err = y[tail] - self.ref
+            np.abs(err, out=err)
+            # Sample after sample, not numpy's pairwise sum, whose grouping could depend on
+            # the batch's size or its blocks.
+            total = self.tail_sum
+            for row in err:
+                total += row
+            self.tail_n += len(err)
+            np.maximum(self.tail_max, err.max(axis=0), out=self.tail_max)
         av = np.abs(v)
-        self.peak = np.maximum(self.peak, av.max(axis=1))
-        self.nsat += (av >= self.v_lim[:, None]).sum(axis=1)
-        self.count += y.shape[1]
-        self.prev_x = x[:, -1].copy()
+        np.maximum(self.peak, av.max(axis=0), out=self.peak)
+        self.nsat += (av >= self.v_lim).sum(axis=0)
+        self.count += y.shape[0]
+        self.prev_x = x[-1].copy()
         self.prev_t = float(t[-1])
         self.started = True
 
@@ -236,14 +258,25 @@ def _address(model: mujoco.MjModel, joint: str, table: str) -> int | None:
         return None
 
 
-def _encoder(angle: np.ndarray, cpr: np.ndarray, sign: np.ndarray, zero: np.ndarray) -> np.ndarray:
+def _encoder(
+    angle: np.ndarray, cpr: np.ndarray, sign: np.ndarray, zero: np.ndarray, resolution: np.ndarray
+) -> np.ndarray:
     """Measured angle, rad: :func:`twin.calibration.angle_to_counts` then ``counts_to_angle``.
 
-    The same double operations in the same order as the scalar functions, vectorised.
+    ``sign (angle - zero) cpr / 2 pi`` counts, floored, times ``sign`` and ``resolution``
+    (``2 pi / cpr``, rad per count), plus ``zero``: the same double operations in the same
+    order as the scalar functions, vectorised and in place.
     """
-    steps = sign * (angle - zero) * cpr / (2.0 * math.pi)
-    counts = np.floor(steps + _EDGE_TOL)
-    return zero + sign * counts * (2.0 * math.pi / cpr)
+    steps = angle - zero
+    np.multiply(sign, steps, out=steps)
+    steps *= cpr
+    steps /= 2.0 * math.pi
+    steps += _EDGE_TOL
+    counts = np.floor(steps, out=steps)
+    np.multiply(sign, counts, out=counts)
+    counts *= resolution
+    counts += zero
+    return counts
 
 
 def simulate_batch(
@@ -280,7 +313,9 @@ def simulate_batch(
     disturbance : BatchDisturbance, optional
         External torques, evaluated at the simulation time before each period (as ``Twin``).
     nthread : int, default 1
-        Threads of the batch across simulations (results do not depend on it).
+        Threads, each running the closed loops of a contiguous share of the simulations on a
+        ``Batch`` and a controller of its own (results do not depend on it). With more than
+        one, ``controller`` gives the configurations and keeps its own state.
     record : bool, default False
         Keep every sample in :attr:`BatchRun.trajectories` (memory ``6 nsim n`` doubles).
     steady_window : float, default 5.0
@@ -304,7 +339,11 @@ def simulate_batch(
         raise UserError("batch simulation: need at least one model")
     if controller.nsim != nsim:
         raise UserError(f"batch simulation: {controller.nsim} controllers for {nsim} models")
-    params = [RigParams.from_model(m) for m in models]
+    by_id: dict[int, RigParams] = {}  # a model shared by many simulations is read once
+    for m in models:
+        if id(m) not in by_id:
+            by_id[id(m)] = RigParams.from_model(m)
+    params = [by_id[id(m)] for m in models]
     p0 = params[0]
     for i, p in enumerate(params):
         if (p.timestep, p.substeps, p.control_period) != (
@@ -330,10 +369,6 @@ def simulate_batch(
         return np.array([getattr(p, name) for p in params], dtype=float)
 
     pitch_min, pitch_max = column("pitch_min"), column("pitch_max")
-    vmax_p, vmax_y = column("v_pitch_max"), column("v_yaw_max")
-    cpr_p, cpr_y = column("pitch_cpr"), column("yaw_cpr")
-    sign_p, sign_y = column("pitch_sign"), column("yaw_sign")
-    zero_y = np.zeros(nsim)
     if pitch0 is None:
         start_p = pitch_min.copy()
     else:
@@ -351,12 +386,144 @@ def simulate_batch(
         )
     if disturbance is not None and disturbance.values.shape[0] != nsim:
         raise UserError(f"batch simulation: disturbance for {disturbance.values.shape[0]} sims")
+    sims = _Sims(
+        models=models,
+        start_p=start_p,
+        start_y=start_y,
+        pitch_min=pitch_min,
+        pitch_max=pitch_max,
+        vmax_p=column("v_pitch_max"),
+        vmax_y=column("v_yaw_max"),
+        cpr_p=column("pitch_cpr"),
+        cpr_y=column("yaw_cpr"),
+        sign_p=column("pitch_sign"),
+        sign_y=column("yaw_sign"),
+        values=None if disturbance is None else disturbance.values,
+    )
+    loop = _Loop(
+        pitch_ref=pitch_ref,
+        yaw_ref=yaw_ref,
+        n=n,
+        dt=dt,
+        substeps=p0.substeps,
+        times=None if disturbance is None else disturbance.times,
+        record=record,
+        steady_window=steady_window,
+    )
+    lanes = min(nthread, nsim)
+    if lanes == 1:
+        return _run_lane(sims, controller, loop, progress, threading.Event())
+    # One lane per thread: a contiguous share of the simulations on a Batch and a controller
+    # of its own. Batch.step releases the GIL, so the lanes' numpy (a tenth of a step) runs
+    # while the other lanes step, which MuJoCo's threads within one Batch cannot give: the
+    # controller between two steps would be serial.
+    bounds = np.linspace(0, nsim, lanes + 1).round().astype(int)
+    parts = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+    configs = controller.configs
+    stop = threading.Event()
+    results: list[BatchRun | BaseException | None] = [None] * lanes
+
+    def work(j: int) -> None:
+        try:
+            results[j] = _run_lane(
+                sims.subset(parts[j]),
+                BatchHeliController(configs[parts[j]]),
+                loop,
+                progress if j == 0 else None,
+                stop,
+            )
+        except BaseException as exc:  # handed to the caller's thread
+            stop.set()
+            results[j] = exc
+
+    threads = [threading.Thread(target=work, args=(j,), daemon=True) for j in range(1, lanes)]
+    for t in threads:
+        t.start()
+    try:
+        work(0)
+    finally:
+        if not isinstance(results[0], BatchRun):
+            stop.set()  # Ctrl-C or an error in this lane: the others stop at their next block
+        for t in threads:
+            t.join()
+    errors = [r for r in results if isinstance(r, BaseException)]
+    if errors:  # the lane's own error, not the others' _Stopped
+        raise next((e for e in errors if not isinstance(e, _Stopped)), errors[0])
+    return _concat([r for r in results if isinstance(r, BatchRun)])
+
+
+@dataclass(frozen=True)
+class _Sims:
+    """The per-simulation inputs of :func:`simulate_batch`, arrays of shape ``(nsim,)``."""
+
+    models: list[mujoco.MjModel]
+    start_p: np.ndarray
+    start_y: np.ndarray
+    pitch_min: np.ndarray
+    pitch_max: np.ndarray
+    vmax_p: np.ndarray
+    vmax_y: np.ndarray
+    cpr_p: np.ndarray
+    cpr_y: np.ndarray
+    sign_p: np.ndarray
+    sign_y: np.ndarray
+    values: np.ndarray | None  # disturbance values (nsim, m, 2), N m
+
+    def subset(self, part: slice) -> _Sims:
+        """The simulations ``part`` of these."""
+        arrays = {
+            name: value[part]
+            for name, value in vars(self).items()
+            if isinstance(value, np.ndarray) and name != "values"
+        }
+        values = None if self.values is None else self.values[part]
+        return _Sims(models=self.models[part], values=values, **arrays)
+
+
+@dataclass(frozen=True)
+class _Loop:
+    """What every lane of :func:`simulate_batch` shares."""
+
+    pitch_ref: float
+    yaw_ref: float
+    n: int  # control periods
+    dt: float  # control period, s
+    substeps: int
+    times: np.ndarray | None  # disturbance switching times, s
+    record: bool
+    steady_window: float
+
+
+class _Stopped(Exception):
+    """Another lane failed or was interrupted."""
+
+
+def _run_lane(
+    sims: _Sims,
+    controller: BatchHeliController,
+    loop: _Loop,
+    progress: Callable[[float], None] | None,
+    stop: threading.Event,
+) -> BatchRun:
+    """The closed loops of ``sims`` on one ``Batch`` (one thread): see :func:`simulate_batch`."""
+    models = sims.models
+    nsim = len(models)
+    n, dt, pitch_ref, yaw_ref = loop.n, loop.dt, loop.pitch_ref, loop.yaw_ref
+    pitch_min, pitch_max = sims.pitch_min, sims.pitch_max
+    vmax_p, vmax_y = sims.vmax_p, sims.vmax_y
+    cpr_p, cpr_y, sign_p, sign_y = sims.cpr_p, sims.cpr_y, sims.sign_p, sims.sign_y
+    start_p, start_y = sims.start_p, sims.start_y
+    zero_y = np.zeros(nsim)
+    res_p, res_y = 2.0 * math.pi / cpr_p, 2.0 * math.pi / cpr_y  # rad per count
+    disturbance = None
+    if sims.values is not None and loop.times is not None:
+        disturbance = BatchDisturbance(loop.times, sims.values)
 
     m0 = models[0]
     qa_p, qa_y = _address(m0, "pitch", "jnt_qposadr"), _address(m0, "yaw", "jnt_qposadr")
     va_p, va_y = _address(m0, "pitch", "jnt_dofadr"), _address(m0, "yaw", "jnt_dofadr")
     act_p, act_y = m0.actuator("pitch_motor").id, m0.actuator("yaw_motor").id
-    b = mjbatch.Batch(m0, nsim, nthread)
+    b = mjbatch.Batch(m0, nsim, 1)
     b.set_models(models)
     b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
     qpos, ctrl = b.bind("qpos"), b.bind("ctrl")
@@ -374,38 +541,47 @@ def simulate_batch(
 
     def measured(th: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return (
-            _encoder(th, cpr_p, sign_p, pitch_min),
-            _encoder(ps, cpr_y, sign_y, zero_y),
+            _encoder(th, cpr_p, sign_p, pitch_min, res_p),
+            _encoder(ps, cpr_y, sign_y, zero_y, res_y),
         )
 
     th, ps = true_angles()
     controller.reset(*measured(th, ps))
     t_last = (n - 1) * dt
-    acc_p = _AxisAccumulator(start_p, pitch_ref, vmax_p, t_last, steady_window)
-    acc_y = _AxisAccumulator(start_y, yaw_ref, vmax_y, t_last, steady_window)
+    acc_p = _AxisAccumulator(start_p, pitch_ref, vmax_p, t_last, loop.steady_window)
+    acc_y = _AxisAccumulator(start_y, yaw_ref, vmax_y, t_last, loop.steady_window)
     finite = np.ones(nsim, dtype=bool)
     left = np.zeros(nsim, dtype=bool)  # has been clear of both stops
     hit = np.zeros(nsim, dtype=bool)
     names = ("pitch", "yaw", "v_pitch", "v_yaw", "pitch_true", "yaw_true")
-    rec = {k: np.empty((nsim, n)) for k in names} if record else None
+    rec = {k: np.empty((nsim, n)) for k in names} if loop.record else None
     block = min(BLOCK_STEPS, n)
-    buf = {k: np.empty((nsim, block)) for k in ("pitch", "yaw", "v_pitch", "v_yaw")}
+    # Step-major blocks (one contiguous row per period): the loop writes a row, and the
+    # accumulators reduce along the steps over a block that stays in the cache.
+    buf = {k: np.empty((block, nsim)) for k in ("pitch", "yaw", "v_pitch", "v_yaw", "th")}
+    b_mp, b_my, b_vp, b_vy, b_th = (buf[k] for k in ("pitch", "yaw", "v_pitch", "v_yaw", "th"))
+    lo, hi = pitch_min + STOP_MARGIN_RAD, pitch_max - STOP_MARGIN_RAD
     times = np.arange(n) * dt  # t_k = k dt, as twin.experiments.simulate
     every = max(1, n // 100)
+    substeps = loop.substeps
+    update, step = controller.update, b.step
     k0 = 0
     for k in range(n):
         th, ps = true_angles()
         mp, my = measured(th, ps)
-        vp, vy = controller.update(mp, my, pitch_ref, yaw_ref)
-        nan = np.isnan(vp) | np.isnan(vy)
+        vp, vy = update(mp, my, pitch_ref, yaw_ref)
+        nan = np.isnan(vp)
+        nan |= np.isnan(vy)
         if nan.any():  # Twin.step refuses NaN; here the simulation fails and gets 0 V
             finite &= ~nan
             vp = np.where(nan, 0.0, vp)
             vy = np.where(nan, 0.0, vy)
-        vp = np.minimum(np.maximum(vp, -vmax_p), vmax_p)  # Twin.step's clip
-        vy = np.minimum(np.maximum(vy, -vmax_y), vmax_y)
-        ctrl[:, act_p] = vp
-        ctrl[:, act_y] = vy
+        i = k - k0
+        row_vp, row_vy = b_vp[i], b_vy[i]
+        np.minimum(np.maximum(vp, -vmax_p), vmax_p, out=row_vp)  # Twin.step's clip
+        np.minimum(np.maximum(vy, -vmax_y), vmax_y, out=row_vy)
+        ctrl[:, act_p] = row_vp
+        ctrl[:, act_y] = row_vy
         if disturbance is not None:
             j = np.searchsorted(disturbance.times, sim_time, side="right") - 1
             tau = np.where(
@@ -415,25 +591,32 @@ def simulate_batch(
                 qfrc[:, va_p] = tau[:, 0]
             if va_y is not None:
                 qfrc[:, va_y] = tau[:, 1]
-        b.step(nstep=p0.substeps)
-        clear = (th > pitch_min + STOP_MARGIN_RAD) & (th < pitch_max - STOP_MARGIN_RAD)
-        hit |= left & ~clear
-        left |= clear
-        i = k - k0
-        buf["pitch"][:, i] = mp
-        buf["yaw"][:, i] = my
-        buf["v_pitch"][:, i] = vp
-        buf["v_yaw"][:, i] = vy
+        step(nstep=substeps)
+        b_mp[i] = mp
+        b_my[i] = my
+        b_th[i] = th
         if rec is not None:
-            for key, value in zip(names, (mp, my, vp, vy, th, ps), strict=True):
+            for key, value in zip(names, (mp, my, row_vp, row_vy, th, ps), strict=True):
                 rec[key][:, k] = value
         if i == block - 1 or k == n - 1:
+            m = i + 1
             tb = times[k0 : k + 1]
-            acc_p.feed(k0, tb, buf["pitch"][:, : i + 1], buf["v_pitch"][:, : i + 1])
-            acc_y.feed(k0, tb, buf["yaw"][:, : i + 1], buf["v_yaw"][:, : i + 1])
-            for key in buf:
-                finite &= np.isfinite(buf[key][:, : i + 1]).all(axis=1)
+            acc_p.feed(k0, tb, b_mp[:m], b_vp[:m])
+            acc_y.feed(k0, tb, b_my[:m], b_vy[:m])
+            for key in ("pitch", "yaw", "v_pitch", "v_yaw"):
+                finite &= np.isfinite(buf[key][:m]).all(axis=0)
+            # A stop is hit at step k when the pitch is not clear of the stops after it was
+            # clear at some step before k (the run starting on the lower stop does not count).
+            clear = (b_th[:m] > lo) & (b_th[:m] < hi)
+            was_clear = np.logical_or.accumulate(clear, axis=0)
+            was_clear[1:] = was_clear[:-1].copy()
+            was_clear[0] = False
+            was_clear |= left
+            hit |= (was_clear & ~clear).any(axis=0)
+            left |= clear.any(axis=0)
             k0 = k + 1
+            if stop.is_set():
+                raise _Stopped
         if progress is not None and k % every == 0:
             progress(k / n)
     warnings = b.warning[:, :, 1].sum(axis=1).astype(int)  # (lastinfo, number)
@@ -446,5 +629,23 @@ def simulate_batch(
         finite=finite,
         hit_stop=hit,
         warnings=warnings,
+        trajectories=trajectories,
+    )
+
+
+def _concat(runs: list[BatchRun]) -> BatchRun:
+    """The lanes' results as one, in simulation order."""
+    trajectories = None
+    if runs[0].trajectories is not None:
+        names = runs[0].trajectories.keys() - {"t"}
+        trajectories = {"t": runs[0].trajectories["t"]}
+        for key in names:
+            trajectories[key] = np.concatenate([r.trajectories[key] for r in runs])  # type: ignore[index]
+    return BatchRun(
+        pitch={k: np.concatenate([r.pitch[k] for r in runs]) for k in AXIS_METRICS},
+        yaw={k: np.concatenate([r.yaw[k] for r in runs]) for k in AXIS_METRICS},
+        finite=np.concatenate([r.finite for r in runs]),
+        hit_stop=np.concatenate([r.hit_stop for r in runs]),
+        warnings=np.concatenate([r.warnings for r in runs]),
         trajectories=trajectories,
     )

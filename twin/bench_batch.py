@@ -11,6 +11,7 @@ percent between runs, so these are ratios measured in one process a moment apart
 from __future__ import annotations
 
 import math
+import statistics
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -18,6 +19,7 @@ from typing import Any
 from controllers import PAPER_TABLE_GAINS
 from controllers.batch import BatchHeliController
 from twin.bench import median_time as _median_time
+from twin.bench import paired_ratios
 from twin.rig import Rig
 
 __all__ = ["bench_batch", "bench_dask"]
@@ -75,9 +77,11 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     dict
         ``per_control_step_us`` (batch, 2 threads, per simulation), ``serial_us`` (the
         serial closed loop without log), ``ratio`` (target <= 0.5), ``threads_1_us``,
-        ``threads_2_us``, ``thread_speedup`` (target >= 1.7), ``raw_mj_step_us``
-        (MuJoCo's own loop, :func:`twin.bench.raw_step_cost`) and ``two_process_ceiling``
-        (:func:`parallel_ceiling`, the machine's own bound on any 2-way speedup).
+        ``threads_2_us``, ``thread_speedup`` (target >= 1.7; the median over rounds that
+        time 1 and then 2 threads, :func:`twin.bench.paired_ratios`), ``raw_mj_step_us``
+        (MuJoCo's own loop, :func:`twin.bench.raw_step_cost`), ``two_process_ceiling``
+        (:func:`parallel_ceiling` before and after, median: the machine's own bound on any
+        2-way speedup) and ``thread_efficiency`` (the speedup over that ceiling).
     """
     from twin.batch_sim import simulate_batch
     from twin.bench import excitation, raw_step_cost
@@ -105,8 +109,13 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
         return run
 
     serial_s = _median_time(serial, repeats) / n
-    t1 = _median_time(batch(1), repeats) / (n * BATCH_SIMS)
-    t2 = _median_time(batch(2), repeats) / (n * BATCH_SIMS)
+    # 1 and 2 threads in alternation, so that a slow spell of the machine slows both.
+    ceiling_before = parallel_ceiling()
+    ratios, seconds, one = paired_ratios(batch(1), {"two": batch(2)}, repeats)
+    ceiling = statistics.median([ceiling_before, parallel_ceiling()])
+    t1 = one / (n * BATCH_SIMS)
+    t2 = seconds["two"] / (n * BATCH_SIMS)
+    speedup = 1.0 / ratios["two"]
     raw = raw_step_cost(rig, excitation(rig, duration), repeats)
     return {
         "name": "batch_paper",
@@ -119,9 +128,10 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
         "target_ratio": 0.5,
         "threads_1_us": t1 * 1e6,
         "threads_2_us": t2 * 1e6,
-        "thread_speedup": t1 / t2,
+        "thread_speedup": speedup,
         "target_thread_speedup": 1.7,
-        "two_process_ceiling": parallel_ceiling(),
+        "two_process_ceiling": ceiling,
+        "thread_efficiency": speedup / ceiling,
     }
 
 

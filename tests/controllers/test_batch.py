@@ -79,6 +79,18 @@ def test_every_option_gives_the_scalar_doubles() -> None:
     assert np.any(np.abs(out_b[3, :, 0]) == 3.0)
 
 
+@pytest.mark.parametrize("index", range(len(CONFIGS)))
+def test_a_batch_of_one_config_gives_the_scalar_doubles(index: int) -> None:
+    """A batch whose simulations share their options takes update()'s shortcuts (no masks
+    where every simulation takes the same branch); the doubles must not change."""
+    rng = np.random.default_rng(11 + index)
+    nk = 300
+    meas = np.cumsum(rng.normal(0.0, 0.02, size=(3, nk, 2)), axis=1) - 0.5
+    refs = np.repeat(np.array([[0.0, 0.17]]), nk, axis=0)
+    out_b, out_s = _run_both([CONFIGS[index]] * 3, meas, refs)
+    np.testing.assert_array_equal(out_b, out_s)
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     b=st.floats(0.0, 1.0),

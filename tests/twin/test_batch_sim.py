@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import pytest
@@ -108,11 +109,35 @@ def test_threads_do_not_change_results(setup: dict[str, object]) -> None:
             YAW0,
             nthread=n,
         )
-        for n in (1, 2)
+        for n in (1, 2, 3, 8)  # 8 threads for 3 simulations: 3 lanes
     ]
-    for axis in ("pitch", "yaw"):
-        for k in AXIS_METRICS:
-            np.testing.assert_array_equal(getattr(runs[0], axis)[k], getattr(runs[1], axis)[k])
+    for run in runs[1:]:
+        for axis in ("pitch", "yaw"):
+            for k in AXIS_METRICS:
+                np.testing.assert_array_equal(getattr(runs[0], axis)[k], getattr(run, axis)[k])
+        for name in ("finite", "hit_stop", "warnings"):
+            np.testing.assert_array_equal(getattr(runs[0], name), getattr(run, name))
+
+
+def test_ctrl_c_in_one_lane_stops_every_lane(setup: dict[str, object]) -> None:
+    rigs = setup["rigs"]
+    before = threading.active_count()
+
+    def progress(fraction: float) -> None:
+        if fraction > 0.3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        simulate_batch(
+            [r.model for r in rigs],  # type: ignore[attr-defined]
+            BatchHeliController([setup["config"]] * 3),  # type: ignore[list-item]
+            0.0,
+            YAW_REF,
+            5.0,
+            nthread=3,
+            progress=progress,
+        )
+    assert threading.active_count() == before  # the other lanes ended, none is left running
 
 
 def test_a_run_into_the_upper_stop_is_flagged() -> None:
