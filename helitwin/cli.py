@@ -383,10 +383,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     # A user error is one line: library warnings (a link that is already gone failing again
     # while the rig is shut down) are shown only with --verbose.
-    logging.basicConfig(
-        level=logging.WARNING if args.verbose else logging.ERROR,
-        format="helitwin: %(levelname)s: %(message)s",
-    )
+    level = logging.WARNING if args.verbose else logging.ERROR
+    # The level on the handler too: Dask sets its own loggers to INFO when it is imported,
+    # and a scheduler with its workers would print ~30 lines each time one starts.
+    handler = logging.StreamHandler()
+    handler.setLevel(level)
+    handler.setFormatter(logging.Formatter("helitwin: %(levelname)s: %(message)s"))
+    logging.basicConfig(level=level, handlers=[handler])
     try:
         return int(args.handler(args))
     except UserError as exc:

@@ -77,3 +77,26 @@ def test_grid_size_is_checked():
     with pytest.raises(SystemExit) as info:
         main(["analyze", "--grid", "-1"])
     assert info.value.code == 2
+
+
+@pytest.mark.slow
+def test_bench_reports_every_figure_of_its_summary(capsys):
+    """A short bench of the closed loop and the batch: the JSON report has the fields the
+    summary line and the README read (values are not checked: timings belong to benchmarks,
+    never to tests)."""
+    args = ["bench", "--only", "closed_loop,batch", "--duration", "0.3", "--repeats", "1"]
+    assert main([*args, "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    by_name = {r["name"]: r for r in report["results"]}
+    loop, batch = by_name["closed_loop_paper"], by_name["batch_paper"]
+    for key in ("ratio", "raw_mj_step_us", "loop_without_log_ratio", "main_cpu_us", "log_writer"):
+        assert key in loop, key
+    for key in ("thread_speedup", "two_process_ceiling", "thread_efficiency", "serial_us"):
+        assert batch[key] > 0, key
+    assert bench_summary_is_one_line(loop) and bench_summary_is_one_line(batch)
+
+
+def bench_summary_is_one_line(result: dict) -> bool:
+    from helitwin.cli import _summary
+
+    return "\n" not in _summary(result) and result["name"] in _summary(result)
