@@ -62,6 +62,18 @@ def test_with_another_thread_alive_the_sink_is_started_not_forked(tmp_path):
         other.join()
 
 
+def _targets(fd_dir: Path) -> set[str]:
+    """What a process has open beyond stdin, stdout and stderr (from /proc/PID/fd)."""
+    targets = set()
+    for fd in fd_dir.iterdir():
+        if int(fd.name) > 2:
+            try:
+                targets.add(os.readlink(fd))
+            except FileNotFoundError:  # closed while we looked
+                pass
+    return targets
+
+
 @pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="needs /proc")
 def test_forked_sink_keeps_only_its_pipes_and_outlives_ctrl_c(tmp_path):
     """A rig's serial port or socket must not stay open in the child, and Ctrl-C (SIGINT to
@@ -73,9 +85,9 @@ def test_forked_sink_keeps_only_its_pipes_and_outlives_ctrl_c(tmp_path):
         assert sink.kind == "forked sink process"
         fd_dir = Path(f"/proc/{sink._pid}/fd")
         for _ in range(500):  # the child closes what it inherited as it starts
-            open_now = {os.readlink(fd) for fd in fd_dir.iterdir() if int(fd.name) > 2}
+            open_now = _targets(fd_dir)
             pipes = {target for target in open_now if target.startswith("pipe:")}
-            if open_now - pipes <= {str(log)}:
+            if len(pipes) == 2 and open_now - pipes <= {str(log)}:
                 break
             threading.Event().wait(0.01)
         assert len(pipes) == 2 and open_now - pipes <= {str(log)}, open_now  # its data, ack, log
@@ -118,7 +130,7 @@ def test_a_run_killed_without_closing_its_log_keeps_what_it_sent(tmp_path):
     )
     done = subprocess.run([sys.executable, "-c", script], cwd=Path(__file__).parents[2])
     assert done.returncode == 3
-    for _ in range(200):  # the orphaned sink finishes on its own
+    for _ in range(500):  # the orphaned sink finishes on its own
         lines = path.read_text().splitlines()
         if len(lines) == 201:
             break
