@@ -52,8 +52,11 @@ def median_time(fn: Callable[[], Any], repeats: int) -> float:
     return statistics.median(times)
 
 
-def raw_step_cost(rig: Rig, inp: ReplayInput, repeats: int) -> float:
-    """Seconds per control period of MuJoCo's own loop (rollout, no Python per step)."""
+def raw_rollout(rig: Rig, inp: ReplayInput) -> Callable[[], None]:
+    """MuJoCo's own loop over ``inp``'s voltages (``mujoco.rollout``, no Python per step).
+
+    Returns a call that runs it once from ``inp``'s initial pose, into preallocated outputs.
+    """
     twin = Twin(rig)
     twin.reset(pitch=inp.pitch0, yaw=inp.yaw0)
     m, d = twin.model, twin.data
@@ -64,11 +67,16 @@ def raw_step_cost(rig: Rig, inp: ReplayInput, repeats: int) -> float:
     nstep = ctrl.shape[1]
     out_state = np.empty((1, nstep, state.size))
     out_sens = np.empty((1, nstep, m.nsensordata))
-    seconds = median_time(
-        lambda: rollout.rollout(m, [d], state[None], ctrl, state=out_state, sensordata=out_sens),
-        repeats,
-    )
-    return seconds / len(inp.t)
+
+    def run() -> None:
+        rollout.rollout(m, [d], state[None], ctrl, state=out_state, sensordata=out_sens)
+
+    return run
+
+
+def raw_step_cost(rig: Rig, inp: ReplayInput, repeats: int) -> float:
+    """Seconds per control period of MuJoCo's own loop (:func:`raw_rollout`)."""
+    return median_time(raw_rollout(rig, inp), repeats) / len(inp.t)
 
 
 def bench_replay(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
@@ -155,18 +163,8 @@ def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]
             source="paper",
         )
         twin = Twin(rig)
-        m, d = twin.model, twin.data
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        state = np.empty(mujoco.mj_stateSize(m, spec))
-        twin.reset(pitch=None)
-        mujoco.mj_getState(m, d, state, spec)
-        ctrl = np.repeat(np.c_[inp.v_pitch, inp.v_yaw], twin.substeps, axis=0)[None]
-        out_state = np.empty((1, ctrl.shape[1], state.size))
-        out_sens = np.empty((1, ctrl.shape[1], m.nsensordata))
+        raw = raw_rollout(rig, inp)
         cpu = {"main": 0.0, "sink": 0.0, "runs": 0}
-
-        def raw() -> None:
-            rollout.rollout(m, [d], state[None], ctrl, state=out_state, sensordata=out_sens)
 
         def logged() -> None:
             controller = make_controller(rig.params, PAPER_TABLE_GAINS)
