@@ -181,7 +181,6 @@ class LogWriter:
         # costs 1.5 us) and become an array once per block.
         self._pending: list[Sequence[float]] = []
         self.row_struct = struct.Struct(f"<{len(self.columns)}d")  # a row for append_packed
-        self._block_rows = block_rows or 0  # set below, once the writer's kind is known
         self.rows = 0
         self._file = self.path.open("w", newline="")
         self._file.write(",".join(self.columns) + "\n")
@@ -192,11 +191,10 @@ class LogWriter:
         if background:
             self._file.close()
             self._sink = Sink(str(self.path), len(self.columns))
-        if not self._block_rows:
-            # In process a block stalls the loop while it is formatted (2 ms per 1000 rows of
-            # 17 columns); a sink formats in parallel, and its last block is what close() waits
-            # for, so it gets small blocks.
-            self._block_rows = 250 if self._sink else 1000
+        # In process a block stalls the loop while it is formatted (2 ms per 1000 rows of 17
+        # columns); a sink formats in parallel, and its last block is what close() waits for,
+        # so it gets small blocks.
+        self._block_rows = block_rows or (250 if self._sink else 1000)
         self.metadata["log_writer"] = self._sink.kind if self._sink else "in process"
         self._closed = False
         self._write_sidecar()
@@ -206,16 +204,6 @@ class LogWriter:
         pending = self._pending
         pending.append(row)
         if len(pending) >= self._block_rows:
-            self.flush()
-
-    def append_rows(self, rows: list[Sequence[float]]) -> None:
-        """Add a list of rows (each in column order) at once.
-
-        For 1 kHz loops: appending to a list of their own and handing it over every
-        :attr:`block_rows` rows saves a method call per row.
-        """
-        self._pending.extend(rows)
-        if len(self._pending) >= self._block_rows:
             self.flush()
 
     def append_packed(self, data: bytes | bytearray | memoryview) -> None:
@@ -230,14 +218,8 @@ class LogWriter:
             raise ValueError(
                 f"packed log data must be whole rows of {self.row_struct.size} bytes ({self.path})"
             )
-        if not nbytes:
-            return
         self.flush()  # rows appended before come first
-        if self._sink is not None:
-            self._sink.send_bytes(data)
-            self.rows += nbytes // self.row_struct.size
-        else:
-            self._dump(np.frombuffer(data, dtype="<f8").reshape(-1, len(self.columns)))
+        self._dump(np.frombuffer(data, dtype="<f8").reshape(-1, len(self.columns)))
 
     @property
     def block_rows(self) -> int:

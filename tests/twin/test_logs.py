@@ -128,9 +128,8 @@ def test_packed_rows_tuples_and_arrays_write_the_same_file(tmp_path, background)
         for k in range(100):  # rows 0..99 packed into one buffer
             log.row_struct.pack_into(packed, k * log.row_struct.size, *rows[k])
         log.append_packed(packed)
-        for row in rows[100:400]:
+        for row in rows[100:600]:
             log.append(tuple(row))
-        log.append_rows([tuple(r) for r in rows[400:600]])
         log.append_packed(memoryview(rows[600:].copy()).cast("B"))
     assert path.read_text() == ref.read_text()
     assert json.loads(sidecar_path(path).read_text())["rows"] == 613
