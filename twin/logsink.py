@@ -108,21 +108,30 @@ class Sink:
         if can_fork():
             read_fd, write_fd = os.pipe()
             ack_read, ack_write = os.pipe()
-            with warnings.catch_warnings():
-                # Python 3.12+ warns about fork() when C libraries run threads (OpenBLAS
-                # does); the child below never touches what those threads could lock.
-                warnings.simplefilter("ignore", DeprecationWarning)
-                pid = os.fork()
+            # SIGINT blocked across the fork, so a Ctrl-C cannot reach the child before it
+            # ignores it (the parent gets it as soon as its mask is restored).
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            pid = -1
+            try:
+                with warnings.catch_warnings():
+                    # Python 3.12+ warns about fork() when C libraries run threads (OpenBLAS
+                    # does); the child below never touches what those threads could lock.
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    pid = os.fork()
+            finally:
+                if pid != 0:  # the parent, or a failed fork
+                    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
             if pid == 0:  # the child: drain and leave without running the parent's clean-up
                 code = 1
                 try:
+                    signal.signal(signal.SIGINT, signal.SIG_IGN)
+                    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
                     os.close(write_fd)
                     os.close(ack_read)
                     keep = sorted((read_fd, ack_write))
                     os.closerange(3, keep[0])
                     os.closerange(keep[0] + 1, keep[1])
                     os.closerange(keep[1] + 1, os.sysconf("SC_OPEN_MAX"))
-                    signal.signal(signal.SIGINT, signal.SIG_IGN)
                     with open(read_fd, "rb") as stream:
                         drain(stream, path, ncols)
                     os.write(ack_write, b"k")  # everything is in the file
