@@ -1,7 +1,9 @@
 """Pure control math for the 2 DOF helicopter (Jacob & Khaneja, shared/paper.tex).
 
-numpy/scipy/stdlib only: no I/O, no MuJoCo, no imports from ``twin`` or ``drivers``. Rig
-parameters are arguments; their single home is the MJCF model.
+numpy/scipy/stdlib, and numba to compile the 1 kHz law: no I/O, no MuJoCo, no imports from
+``twin`` or ``drivers``. Rig parameters are arguments; their single home is the MJCF model.
+``HeliController`` and ``HeliControllerConfig`` are imported on first use: importing numba
+and loading the compiled law takes a second or more, which gain design does not need.
 
 Modules
 -------
@@ -13,9 +15,13 @@ derivative_filter
     The paper's second-order low-pass derivative filter, Tustin-discretized.
 helicopter
     The 1 kHz controller: PID, gravity bias, decoupling, saturation, anti-windup.
+heli_kernel
+    Its law, one control step compiled by numba, for rig loops and the twin's compiled loop.
 stability
     Eq. (stateNL) and the boundedness argument, computed.
 """
+
+from typing import TYPE_CHECKING, Any
 
 from controllers.derivative_filter import DEFAULT_CUTOFF_RAD_S, DEFAULT_DAMPING, DerivativeFilter
 from controllers.design import (
@@ -36,7 +42,6 @@ from controllers.general import (
     gains_from_polynomial,
     polynomial_from_poles,
 )
-from controllers.helicopter import HeliController, HeliControllerConfig
 from controllers.stability import (
     StabilityReport,
     beta,
@@ -49,6 +54,21 @@ from controllers.stability import (
     slowest_eigenvalue,
     stability_report,
 )
+
+if TYPE_CHECKING:
+    from controllers.helicopter import HeliController, HeliControllerConfig
+
+_LAZY = {"HeliController", "HeliControllerConfig"}
+
+
+def __getattr__(name: str) -> Any:
+    """``HeliController`` and ``HeliControllerConfig`` from :mod:`controllers.helicopter`."""
+    if name in _LAZY:
+        from controllers import helicopter
+
+        return getattr(helicopter, name)
+    raise AttributeError(f"module 'controllers' has no attribute {name!r}")
+
 
 __all__ = [
     "DEFAULT_CUTOFF_RAD_S",

@@ -13,9 +13,11 @@ Eq. (stateNL); the decoupling of the motor cross-torques (``T = K V`` solved for
 set-point weighting of the proportional term; optional first-order reference prefilters;
 optional division of the yaw torque by ``cos(theta)``.
 
-Everything in :meth:`HeliController.update` is scalar Python float arithmetic on attributes
-set in ``__init__`` (no numpy, no containers except the returned tuple), so the same object
-runs in the twin and in a real-time rig loop.
+The law itself is :func:`controllers.heli_kernel.heli_update`, scalar double arithmetic
+compiled by numba on two float64 arrays that the controller owns (no allocation per step,
+no MuJoCo): :meth:`HeliController.update` calls it from Python in a rig loop, and the twin's
+compiled loop (:mod:`twin.closed_loop`) calls it on the same arrays between ``mj_step``
+calls, so one code of the law runs on both.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+
 from controllers._checks import positive, real
 from controllers.derivative_filter import (
     DEFAULT_CUTOFF_RAD_S,
@@ -32,6 +36,21 @@ from controllers.derivative_filter import (
     DerivativeFilter,
 )
 from controllers.design import HeliGains
+from controllers.heli_kernel import PARAMS, STATE, heli_update
+
+_P_FG = PARAMS.index("fg")
+_S_FP1, _S_FP2 = STATE.index("fp1"), STATE.index("fp2")
+_S_FY1, _S_FY2 = STATE.index("fy1"), STATE.index("fy2")
+_S_REF_P, _S_REF_Y = STATE.index("ref_p"), STATE.index("ref_y")
+_S_Z1, _S_Z2 = STATE.index("z1"), STATE.index("z2")
+_S_RATE_P, _S_RATE_Y = STATE.index("rate_p"), STATE.index("rate_y")
+_S_TORQUE_P, _S_TORQUE_Y = STATE.index("torque_p"), STATE.index("torque_y")
+_S_SAT_P, _S_SAT_Y = STATE.index("sat_p"), STATE.index("sat_y")
+
+# The first call of a numba function loads it (from the on-disk cache, or compiles it): most
+# of a second here, which must happen neither in a rig's 1 kHz loop nor between connecting
+# to a rig and its loop (its telemetry piles up meanwhile). So it happens on import.
+heli_update(np.zeros(len(PARAMS)), np.zeros(len(STATE)), 0.0, 0.0, 0.0, 0.0)
 
 __all__ = ["GRAVITY_BIAS_MODES", "MIN_TILT_COS", "HeliController", "HeliControllerConfig"]
 
@@ -157,16 +176,6 @@ class HeliController:
     config : HeliControllerConfig
         Gains, period, torque matrix, limits and options.
 
-    Attributes
-    ----------
-    pitch_torque, yaw_torque : float
-        Last unsaturated torque commands, N m (pitch with its bias, yaw after the tilt
-        compensation). Plain attributes, like :class:`controllers.BatchHeliController`'s,
-        because a 1 kHz loop logs them every period (a property costs a function call);
-        read them, never write them.
-    pitch_rate, yaw_rate : float
-        Last filtered rates ``z5``, ``z6``, rad/s.
-
     Notes
     -----
     One call of :meth:`update` at sample k, per axis (pitch shown; yaw has no bias):
@@ -174,7 +183,7 @@ class HeliController:
     1. reference ``r`` through the optional prefilter (exact ZOH first order:
        ``r_f <- a r_f + (1 - a) r``, ``a = exp(-dt / tau)``);
     2. rate ``z5`` = derivative filter of the MEASURED angle
-       (:class:`controllers.DerivativeFilter`);
+       (:class:`controllers.DerivativeFilter`, written out in the kernel);
     3. ``T = -k1 z1 - k2 (theta - b r_f) - k3 z5 + T_bias`` with ``z1`` the integral of
        ``theta - r_f`` up to sample k-1 (forward Euler) and ``T_bias`` one of the
        gravity-bias modes; yaw optionally divided by ``max(cos(theta), 0.2)``;
@@ -208,51 +217,7 @@ class HeliController:
     (10.0, 2.5431)
     """
 
-    __slots__ = (
-        "_a_ref_p",
-        "_a_ref_y",
-        "_b",
-        "_bias_mode",
-        "_config",
-        "_dt",
-        "_fa1",
-        "_fa2",
-        "_fg",
-        "_fp1",
-        "_fp2",
-        "_fy1",
-        "_fy2",
-        "_inv_k1tt",
-        "_inv_k4tt",
-        "_k1",
-        "_k2",
-        "_k3",
-        "_k4",
-        "_k5",
-        "_k6",
-        "_kinv_pp",
-        "_kinv_py",
-        "_kinv_yp",
-        "_kinv_yy",
-        "_kpp",
-        "_kpy",
-        "_kyp",
-        "_kyy",
-        "_mgl",
-        "_ref_p",
-        "_ref_y",
-        "_sat_p",
-        "_sat_y",
-        "_tilt",
-        "_vmax_p",
-        "_vmax_y",
-        "_z1",
-        "_z2",
-        "pitch_rate",
-        "pitch_torque",
-        "yaw_rate",
-        "yaw_torque",
-    )
+    __slots__ = ("_config", "_p", "_s")
 
     def __init__(self, config: HeliControllerConfig) -> None:
         if not isinstance(config, HeliControllerConfig):
@@ -261,37 +226,51 @@ class HeliController:
             )
         self._config = config
         g = config.gains
-        self._k1, self._k2, self._k3 = g.k1, g.k2, g.k3
-        self._k4, self._k5, self._k6 = g.k4, g.k5, g.k6
-        self._dt = config.dt
         (kpp, kpy), (kyp, kyy) = config.torque_matrix
-        self._kpp, self._kpy, self._kyp, self._kyy = kpp, kpy, kyp, kyy
         det = kpp * kyy - kpy * kyp
-        self._kinv_pp, self._kinv_py = kyy / det, -kpy / det
-        self._kinv_yp, self._kinv_yy = -kyp / det, kpp / det
-        self._vmax_p = config.v_pitch_max
-        self._vmax_y = config.v_yaw_max
-        self._mgl = config.gravity_torque
         # 1 / (k Tt) of the back-calculation; 0.0 disables it (Tt = inf) or the integrator.
         tt = config.reset_time
-        self._inv_k1tt = 0.0 if (g.k1 == 0.0 or math.isinf(tt)) else 1.0 / (g.k1 * tt)
-        self._inv_k4tt = 0.0 if (g.k4 == 0.0 or math.isinf(tt)) else 1.0 / (g.k4 * tt)
-        self._b = config.setpoint_weight
-        self._a_ref_p = _prefilter_pole(config.pitch_prefilter_tau, config.dt)
-        self._a_ref_y = _prefilter_pole(config.yaw_prefilter_tau, config.dt)
-        self._bias_mode = GRAVITY_BIAS_MODES.index(config.gravity_bias)  # 0 paper, 1 cos, 2 none
-        self._tilt = config.compensate_tilt
         # The derivative filter's biquad (DerivativeFilter, one for both axes), written out in
-        # update(): two method calls would cost a fifth of it. A test holds the two equal.
-        (self._fg, _, _), (_, self._fa1, self._fa2) = DerivativeFilter(
+        # heli_update: two method calls would cost a fifth of it. A test holds the two equal.
+        (fg, _, _), (_, fa1, fa2) = DerivativeFilter(
             config.dt, config.filter_cutoff, config.filter_damping
         ).coefficients
+        values = {
+            "k1": g.k1, "k2": g.k2, "k3": g.k3, "k4": g.k4, "k5": g.k5, "k6": g.k6,
+            "dt": config.dt,
+            "kpp": kpp, "kpy": kpy, "kyp": kyp, "kyy": kyy,
+            "kinv_pp": kyy / det, "kinv_py": -kpy / det,
+            "kinv_yp": -kyp / det, "kinv_yy": kpp / det,
+            "vmax_p": config.v_pitch_max, "vmax_y": config.v_yaw_max,
+            "mgl": config.gravity_torque,
+            "inv_k1tt": 0.0 if (g.k1 == 0.0 or math.isinf(tt)) else 1.0 / (g.k1 * tt),
+            "inv_k4tt": 0.0 if (g.k4 == 0.0 or math.isinf(tt)) else 1.0 / (g.k4 * tt),
+            "b": config.setpoint_weight,
+            "a_ref_p": _prefilter_pole(config.pitch_prefilter_tau, config.dt),
+            "a_ref_y": _prefilter_pole(config.yaw_prefilter_tau, config.dt),
+            "bias_mode": float(GRAVITY_BIAS_MODES.index(config.gravity_bias)),
+            "tilt": 1.0 if config.compensate_tilt else 0.0,
+            "min_tilt_cos": MIN_TILT_COS,
+            "fg": fg, "fa1": fa1, "fa2": fa2,
+        }  # fmt: skip
+        self._p = np.array([values[name] for name in PARAMS], dtype=np.float64)
+        self._s = np.zeros(len(STATE), dtype=np.float64)
         self.reset(0.0, 0.0)
 
     @property
     def config(self) -> HeliControllerConfig:
         """The configuration the controller was built with."""
         return self._config
+
+    @property
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(params, state)`` of :func:`controllers.heli_kernel.heli_update`, not copies.
+
+        For a compiled loop that steps this controller (:mod:`twin.closed_loop`): it passes
+        both to ``heli_update``, so the controller is left in the state it would have after
+        the same calls of :meth:`update`. Never write ``params``.
+        """
+        return self._p, self._s
 
     def reset(
         self,
@@ -313,19 +292,14 @@ class HeliController:
         """
         pitch = float(pitch)
         yaw = float(yaw)
+        s = self._s
+        s[:] = 0.0  # integrals, last rates and torques, saturation flags
         # DerivativeFilter.reset: the filter at rest on a constant input (output 0).
-        self._fp1 = self._fp2 = -self._fg * pitch
-        self._fy1 = self._fy2 = -self._fg * yaw
-        self._ref_p = pitch if pitch_ref is None else float(pitch_ref)
-        self._ref_y = yaw if yaw_ref is None else float(yaw_ref)
-        self._z1 = 0.0
-        self._z2 = 0.0
-        self.pitch_rate = 0.0
-        self.yaw_rate = 0.0
-        self.pitch_torque = 0.0
-        self.yaw_torque = 0.0
-        self._sat_p = False
-        self._sat_y = False
+        fg = float(self._p[_P_FG])
+        s[_S_FP1] = s[_S_FP2] = -fg * pitch
+        s[_S_FY1] = s[_S_FY2] = -fg * yaw
+        s[_S_REF_P] = pitch if pitch_ref is None else float(pitch_ref)
+        s[_S_REF_Y] = yaw if yaw_ref is None else float(yaw_ref)
 
     def update(
         self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
@@ -344,109 +318,59 @@ class HeliController:
         tuple of float
             ``(v_pitch, v_yaw)``, V, within the limits.
         """
-        pitch = float(pitch)  # numpy scalars in, Python float arithmetic from here on
-        yaw = float(yaw)
-        # 1. Reference prefilters (a = 0.0 passes the reference through unchanged).
-        a = self._a_ref_p
-        r_p = a * self._ref_p + (1.0 - a) * float(pitch_ref)
-        a = self._a_ref_y
-        r_y = a * self._ref_y + (1.0 - a) * float(yaw_ref)
-        self._ref_p = r_p
-        self._ref_y = r_y
-        # 2. Rates z5, z6 from the measured angles.
-        #    (DerivativeFilter.update on each axis, transposed direct form II).
-        g, a1, a2 = self._fg, self._fa1, self._fa2
-        rate_p = g * pitch + self._fp1
-        self._fp1 = self._fp2 - a1 * rate_p
-        self._fp2 = -g * pitch - a2 * rate_p
-        rate_y = g * yaw + self._fy1
-        self._fy1 = self._fy2 - a1 * rate_y
-        self._fy2 = -g * yaw - a2 * rate_y
-        # 3. Torques T_theta = -k1 z1 - k2 z3 - k3 z5, T_psi = -k4 z2 - k5 z4 - k6 z6.
-        b = self._b
-        t_p = -self._k1 * self._z1 - self._k2 * (pitch - b * r_p) - self._k3 * rate_p
-        t_y = -self._k4 * self._z2 - self._k5 * (yaw - b * r_y) - self._k6 * rate_y
-        mode = self._bias_mode
-        if mode == 0:  # cancels C of Eq. (stateNL): m g l (1 - theta_d^2 / 2)
-            t_p += self._mgl * (1.0 - 0.5 * r_p * r_p)
-        elif mode == 1:
-            t_p += self._mgl * math.cos(r_p)
-        tilt = 1.0
-        if self._tilt:
-            tilt = math.cos(pitch)
-            if tilt < MIN_TILT_COS:
-                tilt = MIN_TILT_COS
-            t_y = t_y / tilt
-        # 4. Decoupling V = K^-1 T and saturation.
-        v_p = self._kinv_pp * t_p + self._kinv_py * t_y
-        v_y = self._kinv_yp * t_p + self._kinv_yy * t_y
-        vmax = self._vmax_p
-        sat_p = True
-        if v_p > vmax:
-            vs_p = vmax
-        elif v_p < -vmax:
-            vs_p = -vmax
-        else:
-            vs_p = v_p
-            sat_p = False
-        vmax = self._vmax_y
-        sat_y = True
-        if v_y > vmax:
-            vs_y = vmax
-        elif v_y < -vmax:
-            vs_y = -vmax
-        else:
-            vs_y = v_y
-            sat_y = False
-        # 5. Back-calculation anti-windup on the torques of the applied voltages.
-        dt = self._dt
-        if sat_p or sat_y:
-            dt_p = self._kpp * vs_p + self._kpy * vs_y - t_p
-            dt_y = (self._kyp * vs_p + self._kyy * vs_y - t_y) * tilt
-        else:
-            dt_p = 0.0
-            dt_y = 0.0
-        if self._k1 != 0.0:
-            self._z1 += dt * ((pitch - r_p) - dt_p * self._inv_k1tt)
-        if self._k4 != 0.0:
-            self._z2 += dt * ((yaw - r_y) - dt_y * self._inv_k4tt)
-        self.pitch_rate = rate_p
-        self.yaw_rate = rate_y
-        self.pitch_torque = t_p
-        self.yaw_torque = t_y
-        self._sat_p = sat_p
-        self._sat_y = sat_y
-        return vs_p, vs_y
+        return heli_update(
+            self._p, self._s, float(pitch), float(yaw), float(pitch_ref), float(yaw_ref)
+        )
+
+    @property
+    def pitch_torque(self) -> float:
+        """Last unsaturated pitch torque command with its bias, N m."""
+        return float(self._s[_S_TORQUE_P])
+
+    @property
+    def yaw_torque(self) -> float:
+        """Last unsaturated yaw torque command (after the tilt compensation), N m."""
+        return float(self._s[_S_TORQUE_Y])
+
+    @property
+    def pitch_rate(self) -> float:
+        """Last filtered pitch rate ``z5``, rad/s."""
+        return float(self._s[_S_RATE_P])
+
+    @property
+    def yaw_rate(self) -> float:
+        """Last filtered yaw rate ``z6``, rad/s."""
+        return float(self._s[_S_RATE_Y])
 
     @property
     def pitch_integral(self) -> float:
         """Integral state ``z1 = int(theta - theta_d)``, rad s (used at the next step)."""
-        return self._z1
+        return float(self._s[_S_Z1])
 
     @property
     def yaw_integral(self) -> float:
         """Integral state ``z2 = int(psi - psi_d)``, rad s (used at the next step)."""
-        return self._z2
+        return float(self._s[_S_Z2])
 
     @property
     def pitch_reference(self) -> float:
         """Last (prefiltered) pitch reference used by the loop, rad."""
-        return self._ref_p
+        return float(self._s[_S_REF_P])
 
     @property
     def yaw_reference(self) -> float:
         """Last (prefiltered) yaw reference used by the loop, rad."""
-        return self._ref_y
+        return float(self._s[_S_REF_Y])
 
     @property
     def pitch_saturated(self) -> bool:
         """True when the last pitch voltage was clamped."""
-        return self._sat_p
+        return bool(self._s[_S_SAT_P])
 
     @property
     def yaw_saturated(self) -> bool:
         """True when the last yaw voltage was clamped."""
-        return self._sat_y
+        return bool(self._s[_S_SAT_Y])
 
 
 def _prefilter_pole(tau: float | None, dt: float) -> float:

@@ -210,7 +210,8 @@ def _summary(r: dict[str, Any]) -> str:
         )
         if "loop_without_log_us" in r:
             line += (
-                f"; without the log {r['loop_without_log_ratio']:.2f}, whole run with metrics "
+                f"; without the log {r['loop_without_log_ratio']:.2f} (stepped from Python "
+                f"{r['python_loop_without_log_ratio']:.2f}), whole run with metrics "
                 f"{r['whole_run_ratio']:.2f}"
             )
         if "sink_cpu_us" in r:
@@ -222,7 +223,9 @@ def _summary(r: dict[str, Any]) -> str:
     if "thread_speedup" in r:
         return (
             f"{name:<20} {r['per_control_step_us']:.2f} us per simulated step vs serial "
-            f"{r['serial_us']:.2f} us: ratio {r['ratio']:.2f} (target <= {r['target_ratio']}); "
+            f"{r['serial_us']:.2f} us: ratio {r['ratio']:.2f} (target <= {r['target_ratio']}; "
+            f"Batch.step alone {r['physics_only_ratio']:.2f}, against the serial loop stepped "
+            f"from Python {r['ratio_vs_python_serial']:.2f}); "
             f"1 -> 2 threads {r['thread_speedup']:.2f}x (target >= {r['target_thread_speedup']}; "
             f"two independent MuJoCo processes reach {r['two_process_ceiling']:.2f}x here, so "
             f"{100 * r['thread_efficiency']:.0f} % of what this machine gives)"

@@ -2,7 +2,8 @@
 
 Modules: ``rig`` (configs applied through MjSpec), ``sim`` (the Twin stepped at the control
 period), ``calibration`` (encoder counts and radians), ``models`` (the paper's equations),
-``experiments`` and ``metrics`` (closed-loop runs), ``analysis`` (Eq. (stateNL) for a rig),
+``experiments``, ``closed_loop`` (the loop compiled around MuJoCo's C ``mj_step``) and
+``metrics`` (closed-loop runs), ``analysis`` (Eq. (stateNL) for a rig),
 ``logs``/``csvfast``/``logsink`` (run logs), ``replay``, ``compare``/``report``,
 ``importers``, ``fit`` (mujoco.sysid), ``batch_sim``/``montecarlo`` (mujoco.batch), ``plots``
 and the ``bench*`` modules. It imports ``controllers`` and never ``drivers``.

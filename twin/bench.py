@@ -133,8 +133,10 @@ def paired_ratios(
 def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     """The paper's experiment, per control step, against raw mj_step on its own voltages.
 
-    Three figures: the loop with its 17-column log written as ``run_experiment`` writes it
-    (what a control step costs), the loop alone, and the whole ``run_experiment`` (set-up,
+    Four figures: the loop with its 17-column log written as ``run_experiment`` writes it
+    (what a control step costs), the loop alone, the same loop stepped from Python
+    (``simulate(..., compiled=False)``, one call of ``sense``, ``update`` and ``step`` per
+    period: what :mod:`twin.closed_loop` saves), and the whole ``run_experiment`` (set-up,
     loop, log, and the metrics read back from the CSV), all divided by the number of control
     periods. The log is formatted by a forked sink process on the other core where one can
     be forked (:mod:`twin.logsink`); ``main_cpu_us`` and ``sink_cpu_us`` say what each
@@ -185,12 +187,15 @@ def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]
         def loop_only() -> None:
             simulate(twin, make_controller(rig.params, PAPER_TABLE_GAINS), scenario, None)
 
+        def stepwise() -> None:
+            controller = make_controller(rig.params, PAPER_TABLE_GAINS)
+            simulate(twin, controller, scenario, None, compiled=False)
+
         def whole() -> None:
             run_experiment(scenario, Path(tmp), rig, figures=False)
 
-        ratios, seconds, raw_s = paired_ratios(
-            raw, {"logged": logged, "loop": loop_only, "whole": whole}, repeats
-        )
+        candidates = {"logged": logged, "loop": loop_only, "stepwise": stepwise, "whole": whole}
+        ratios, seconds, raw_s = paired_ratios(raw, candidates, repeats)
     n = len(log)
     rows = n * max(cpu["runs"], 1)
     return {
@@ -201,6 +206,8 @@ def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]
         "ratio": ratios["logged"],
         "loop_without_log_us": seconds["loop"] / n * 1e6,
         "loop_without_log_ratio": ratios["loop"],
+        "python_loop_without_log_us": seconds["stepwise"] / n * 1e6,
+        "python_loop_without_log_ratio": ratios["stepwise"],
         "whole_run_us": seconds["whole"] / n * 1e6,
         "whole_run_ratio": ratios["whole"],
         "main_cpu_us": cpu["main"] / rows * 1e6,

@@ -22,7 +22,7 @@ from twin.bench import median_time as _median_time
 from twin.bench import paired_ratios
 from twin.rig import Rig
 
-__all__ = ["bench_batch", "bench_dask"]
+__all__ = ["bench_batch", "bench_dask", "physics_step_cost"]
 
 BATCH_SIMS = 1024  # simulations in the benchmark's batch: a Monte Carlo chunk of a size that
 # amortises numpy's per-call cost (at 128 the serial controller is 25 % of a step)
@@ -76,10 +76,15 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     -------
     dict
         ``per_control_step_us`` (batch, 2 threads, per simulation), ``serial_us`` (the
-        serial closed loop without log), ``ratio`` (target <= 0.5), ``threads_1_us``,
-        ``threads_2_us``, ``thread_speedup`` (target >= 1.7; the median over rounds that
-        time 1 and then 2 threads, :func:`twin.bench.paired_ratios`), ``raw_mj_step_us``
-        (MuJoCo's own loop, :func:`twin.bench.raw_step_cost`), ``two_process_ceiling``
+        serial closed loop without log, :mod:`twin.closed_loop`), ``ratio`` (target <= 0.5),
+        ``serial_python_us`` and ``ratio_vs_python_serial`` (the same serial loop stepped
+        from Python, ``simulate(..., compiled=False)``), ``physics_only_us`` and
+        ``physics_only_ratio`` (``Batch.step`` alone with 2 threads,
+        :func:`physics_step_cost`: the lowest ratio any batched loop can reach here),
+        ``threads_1_us``, ``threads_2_us``, ``thread_speedup`` (target >= 1.7; the median
+        over rounds that time 1 and then 2 threads, :func:`twin.bench.paired_ratios`),
+        ``raw_mj_step_us`` (MuJoCo's own loop, :func:`twin.bench.raw_step_cost`),
+        ``two_process_ceiling``
         (:func:`parallel_ceiling` before and after, median: the machine's own bound on any
         2-way speedup) and ``thread_efficiency`` (the speedup over that ceiling).
     """
@@ -95,6 +100,10 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     def serial() -> None:
         simulate(Twin(rig), make_controller(rig.params, PAPER_TABLE_GAINS), scenario, None)
 
+    def serial_python() -> None:
+        controller = make_controller(rig.params, PAPER_TABLE_GAINS)
+        simulate(Twin(rig), controller, scenario, None, compiled=False)
+
     def batch(threads: int) -> Callable[[], None]:
         def run() -> None:
             simulate_batch(
@@ -109,6 +118,8 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
         return run
 
     serial_s = _median_time(serial, repeats) / n
+    serial_python_s = _median_time(serial_python, repeats) / n
+    physics_s = physics_step_cost(rig, BATCH_SIMS, 2, min(n, 1000), repeats)
     # 1 and 2 threads in alternation, so that a slow spell of the machine slows both.
     ceiling_before = parallel_ceiling()
     ratios, seconds, one = paired_ratios(batch(1), {"two": batch(2)}, repeats)
@@ -126,6 +137,10 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
         "serial_us": serial_s * 1e6,
         "ratio": t2 / serial_s,
         "target_ratio": 0.5,
+        "serial_python_us": serial_python_s * 1e6,
+        "ratio_vs_python_serial": t2 / serial_python_s,
+        "physics_only_us": physics_s * 1e6,
+        "physics_only_ratio": physics_s / serial_s,
         "threads_1_us": t1 * 1e6,
         "threads_2_us": t2 * 1e6,
         "thread_speedup": speedup,
@@ -133,6 +148,27 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
         "two_process_ceiling": ceiling,
         "thread_efficiency": speedup / ceiling,
     }
+
+
+def physics_step_cost(rig: Rig, nsim: int, nthread: int, steps: int, repeats: int) -> float:
+    """Seconds per simulation per period of ``Batch.step`` alone (no controller, no Python
+    between the steps but the loop): the floor of any batched closed loop on this machine."""
+    import mujoco
+    from mujoco import batch as mjbatch
+
+    from twin.sim import Twin
+
+    b = mjbatch.Batch(rig.model, nsim, nthread)
+    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+    b.bind("ctrl")[:, 0] = Twin(rig).trim_voltages()[0]  # hover: off the stops
+    b.forward()
+    substeps = rig.params.substeps
+
+    def run() -> None:
+        for _ in range(steps):
+            b.step(nstep=substeps)
+
+    return _median_time(run, repeats) / (steps * nsim)
 
 
 def bench_dask(

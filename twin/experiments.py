@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from controllers import (
     PAPER_TABLE_GAINS,
     AxisSpec,
@@ -27,6 +29,7 @@ from controllers import (
     HeliGains,
     helicopter_gains,
 )
+from twin.closed_loop import ROW_WIDTH, CompiledLoop
 from twin.disturbance import PiecewiseConstant
 from twin.logs import SIM_COLUMNS, LogWriter, PackedRows, read_log
 from twin.metrics import axis_metrics
@@ -150,24 +153,87 @@ def simulate(
     scenario: Scenario,
     log: PackedRows | None,
     progress: Callable[[float], None] | None = None,
+    *,
+    compiled: bool = True,
 ) -> None:
     """Run ``scenario`` in ``twin`` with ``controller``, appending every period to ``log``.
 
     ``log`` is a :class:`twin.logs.LogWriter` or a :class:`twin.logs.RowBuffer` with
     :data:`RUN_EXTRA_COLUMNS` as its extra columns; with ``log=None`` nothing is recorded
-    (for sweeps that only need the final state).
+    (for sweeps that only need the final state). ``progress`` is called with ``k / n``
+    before period ``k``, at least every hundredth of the run. An interrupted run (Ctrl-C, an
+    exception from ``progress``, a NaN voltage) has given ``log`` every period it made.
+
+    Parameters
+    ----------
+    compiled : bool, default True
+        Run the periods in :mod:`twin.closed_loop` (compiled, blocks of periods per call);
+        False runs the same loop in Python from the twin's public methods, one call of
+        ``sense``, ``update`` and ``step`` per period. Both give the same log, bit for bit
+        (``tests/twin/test_closed_loop.py``).
+
+    Raises
+    ------
+    FloatingPointError
+        If the controller's voltages are NaN (nothing NaN reaches the motors).
     """
     twin.disturbance = scenario.disturbance
     twin.reset(pitch=scenario.pitch0, yaw=scenario.yaw0)
     pitch, yaw = twin.measured()
     controller.reset(pitch, yaw)
     n = round(scenario.duration / twin.dt)
+    if compiled:
+        _simulate_compiled(twin, controller, scenario, n, log, progress)
+    else:
+        _simulate_stepwise(twin, controller, scenario, n, log, progress)
+
+
+_UNLOGGED_BLOCK = 10_000  # periods per compiled call without a log: Ctrl-C within ~0.1 s
+
+
+def _simulate_compiled(
+    twin: Twin,
+    controller: HeliController,
+    scenario: Scenario,
+    n: int,
+    log: PackedRows | None,
+    progress: Callable[[float], None] | None,
+) -> None:
+    """:func:`simulate` in blocks of periods through :class:`twin.closed_loop.CompiledLoop`."""
+    loop = CompiledLoop(
+        twin, controller, scenario.pitch_ref, scenario.yaw_ref, scenario.disturbance
+    )
+    block = log.block_rows if log is not None else _UNLOGGED_BLOCK
+    if progress is not None:
+        block = min(block, max(1, n // 100))
+    rows = np.empty((block if log is not None else 0, ROW_WIDTH))
+    done = loop.status  # done[0]: rows of the last block not yet given to the log
+    try:
+        for k0 in range(0, n, block):
+            if progress is not None:
+                progress(k0 / n)
+            loop.run(k0, min(block, n - k0), rows)
+            if log is not None:
+                log.append_packed(rows[: done[0]].data)
+                done[0] = 0
+    finally:  # an interrupted run keeps every row it made
+        if log is not None and done[0]:
+            log.append_packed(rows[: done[0]].data)
+
+
+def _simulate_stepwise(
+    twin: Twin,
+    controller: HeliController,
+    scenario: Scenario,
+    n: int,
+    log: PackedRows | None,
+    progress: Callable[[float], None] | None,
+) -> None:
+    """:func:`simulate` one Python call of ``sense``, ``update`` and ``step`` per period."""
     r_p, r_y = scenario.pitch_ref, scenario.yaw_ref
     dist = scenario.disturbance
     dt = twin.dt
     every = max(1, n // 100)
-    # Bound methods and constants as locals, and rows packed straight into a reusable buffer
-    # (LogWriter.append_packed): this loop runs 1000 times per simulated second.
     sense, update, step = twin.sense, controller.update, twin.step
     if log is not None:
         pack, row_bytes = log.row_struct.pack_into, log.row_struct.size
@@ -179,13 +245,13 @@ def simulate(
     d_p = d_y = 0.0  # disturbance torques (N m), logged
     try:
         for k in range(n):
+            if progress is not None and k % every == 0:
+                progress(k / n)
             th, ps, thd, psd, pitch, yaw = sense()
             vp, vy = update(pitch, yaw, r_p, r_y)
             if vp != vp or vy != vy:
                 raise FloatingPointError(f"controller produced NaN at t = {k * dt:.3f} s")
             vp, vy = step(vp, vy)
-            if progress is not None and k % every == 0:
-                progress(k / n)
             if pack is None:
                 continue
             t = k * dt

@@ -207,6 +207,38 @@ class Twin:
             zy + sy * floor(sy * (my - zy) * cy / _TWO_PI + _EDGE_TOL) * ry,
         )
 
+    def loop_layout(self) -> tuple[np.ndarray, np.ndarray]:
+        """What :func:`twin.closed_loop.run_periods` needs to read and drive this twin.
+
+        Returns
+        -------
+        index : ndarray, int64, (5,)
+            qpos addresses of pitch and yaw, their dof addresses (-1 for a locked axis), and
+            the physics steps per control period.
+        numbers : ndarray, float64, (11,)
+            Per encoder (pitch, then yaw) sign, counts per revolution, zero angle (rad) and
+            resolution (rad), as :meth:`sense` uses them; the voltage limits of
+            :meth:`step` (V); the control period (s).
+        """
+        (ip, iy), (vp, vy) = self._sense_idx, self._rate_idx
+        index = np.array([ip, iy, vp, vy, self.substeps], dtype=np.int64)
+        (sp, cp, zp, rp), (sy, cy, zy, ry) = self._enc
+        numbers = [sp, cp, zp, rp, sy, cy, zy, ry, *self._vmax, self.dt]
+        return index, np.array(numbers, dtype=np.float64)
+
+    def draw_noise(self, count: int) -> np.ndarray:
+        """The encoder noise (rad) of the next ``count`` readings, shape (count, 2).
+
+        Drawn from the twin's generator in the order :meth:`sense` draws it (pitch, then
+        yaw, per reading), so a loop that adds these to the true angles reads what ``count``
+        calls of :meth:`sense` would. Empty (0, 2) without noise.
+        """
+        if self.encoder_noise <= 0:
+            return np.empty((0, 2))
+        gauss, sigma = self._rng.gauss, self.encoder_noise
+        flat = [gauss(0.0, sigma) for _ in range(2 * count)]
+        return np.array(flat, dtype=np.float64).reshape(count, 2)
+
     # -- actuation ---------------------------------------------------------------------------
     def step(self, v_pitch: float, v_yaw: float) -> tuple[float, float]:
         """Apply voltages (V) for one control period; return the voltages actually applied.

@@ -13,6 +13,7 @@ MODULES = [
     "controllers.design",
     "controllers.derivative_filter",
     "controllers.helicopter",
+    "controllers.heli_kernel",
     "controllers.stability",
 ]
 
@@ -24,12 +25,15 @@ def test_examples_run(name: str) -> None:
 
 
 def test_package_is_pure_math() -> None:
-    # controllers/ may import numpy, scipy and the stdlib only (no MuJoCo, twin, drivers).
+    # controllers/ may import numpy, scipy, numba (which compiles the law's arithmetic,
+    # controllers/heli_kernel.py) and the stdlib only: no MuJoCo, twin or drivers.
     import ast
     import pathlib
     import sys
 
-    allowed = {"numpy", "scipy", "controllers", "__future__"} | set(sys.stdlib_module_names)
+    allowed = {"numpy", "scipy", "numba", "controllers", "__future__"} | set(
+        sys.stdlib_module_names
+    )
     root = pathlib.Path(importlib.import_module("controllers").__file__).parent
     for path in root.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):

@@ -348,3 +348,20 @@ def test_bad_config_raises_a_one_line_value_error_naming_the_field(config, chang
 def test_controller_rejects_a_non_config() -> None:
     with pytest.raises(ValueError, match=r"^config: "):
         HeliController({"dt": 0.001})  # type: ignore[arg-type]
+
+
+def test_the_law_is_loaded_on_import_and_only_when_needed() -> None:
+    """Loading the compiled law takes most of a second: never inside a rig loop (so it
+    happens when controllers.helicopter is imported), and not for gain design."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, controllers\n"
+        "assert 'numba' not in sys.modules, 'gain design needs no numba'\n"
+        "from controllers import HeliController\n"
+        "from controllers.heli_kernel import heli_update\n"
+        "print(len(heli_update.signatures))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "1"
