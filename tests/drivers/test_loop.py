@@ -98,3 +98,40 @@ def test_timer_pacing_on_the_realtime_twin(tmp_path, pd):
         result = run_loop(rig, pd, hold, 0.3, tmp_path / "run.csv", pacing="timer")
     assert result.rows == 300
     assert result.timing["nominal_period_ms"] == 1.0
+
+
+class FreezeWatcher:
+    """Records how many objects the collector has frozen while the loop runs."""
+
+    def __init__(self) -> None:
+        self.frozen: list[int] = []
+
+    def reset(self, pitch: float, yaw: float) -> None:
+        pass
+
+    def update(self, pitch, yaw, pitch_ref, yaw_ref):
+        import gc
+
+        self.frozen.append(gc.get_freeze_count())
+        return 0.0, 0.0
+
+
+@pytest.mark.parametrize("fault", [False, True])
+def test_loop_runs_with_the_heap_frozen_and_unfreezes_after(tmp_path, fault):
+    """A full collection in the loop would walk every object of numpy, MuJoCo and numba
+    (tens of ms): the loop freezes what exists before it starts, and unfreezes after, also
+    when it ends with a fault."""
+    import gc
+
+    watcher = FreezeWatcher()
+    controller = Broken() if fault else watcher
+    rig = TwinRig()
+    with rig:
+        if fault:
+            with pytest.raises(RigFault):
+                run_loop(rig, controller, hold, 1.0, tmp_path / "run.csv")
+        else:
+            run_loop(rig, controller, hold, 0.1, tmp_path / "run.csv")
+    if not fault:
+        assert len(watcher.frozen) == 100 and min(watcher.frozen) > 10_000
+    assert gc.get_freeze_count() == 0
