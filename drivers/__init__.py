@@ -4,7 +4,9 @@ Three layers, as in moteus and python-can (/work/shared/STYLE.md):
 
 transport
     ``can.Bus`` (python-can, any interface) and ``serial.Serial`` (pyserial, any URL) move
-    frames and bytes; nothing here re-implements them.
+    frames and bytes; nothing here re-implements them. For slcan the bus is python-can's
+    own with a chunked read (:mod:`drivers.slcan_bus`): a byte per call cost most of a core
+    at 1 kHz.
 protocol
     Pure functions, golden-byte tested: :mod:`drivers.can_protocol` (messages in
     ``helitwin.dbc``, encoded with cantools) and :mod:`drivers.serial_protocol` (COBS frames

@@ -17,6 +17,7 @@ import can
 from drivers import can_protocol
 from drivers.interface import LinkLost, RigInterface
 from drivers.messages import Message
+from drivers.slcan_bus import open_slcan
 from twin.rig import RigParams, load_rig
 
 __all__ = ["DEFAULT_BITRATE", "CanRig"]
@@ -79,7 +80,11 @@ class CanRig(RigInterface):
         if self.bus is None:
             flt = [{"can_id": self.node_id << 5, "can_mask": _NODE_MASK, "extended": False}]
             try:
-                self.bus = can.Bus(can_filters=flt, **self._bus_args)
+                if self._bus_args.get("interface") == "slcan":  # python-can's, read faster
+                    args = {k: v for k, v in self._bus_args.items() if k != "interface"}
+                    self.bus = open_slcan(can_filters=flt, **args)
+                else:
+                    self.bus = can.Bus(can_filters=flt, **self._bus_args)
             except (can.CanError, OSError, ValueError) as exc:
                 raise LinkLost(f"{self.description}: cannot open the bus: {exc}") from None
         self._drain_stale()
