@@ -70,7 +70,11 @@ def test_run_cli_on_the_serial_emulator(tmp_path, emulator, capsys):
     assert code == 0
     log = read_log(out / "log.csv")
     assert log.metadata["source"]["interface"] == "SerialRig"
-    assert len(log) > 1000 and (out / "metrics.json").exists()
+    # Every rig tick of the 1.5 s is a logged period or a catch-up step: how many are
+    # caught up depends on the machine's load (tests/drivers/test_emulator.py).
+    ticks = round(log.t[-1] / 1e-3) + 1
+    assert log.t[-1] > 1.4 and len(log) + log.metadata["timing"]["ticks_caught_up"] == ticks
+    assert (out / "metrics.json").exists()
     # The twin counterparts and the comparison come without being asked.
     comparison = json.loads((out / "metrics.json").read_text())["comparison"]
     assert {"closed loop", "open loop"} <= set(comparison)
@@ -98,7 +102,7 @@ def test_run_cli_reports_a_lost_link_in_one_line(tmp_path, emulator, capsys):
     assert code == 2
     assert len(err) == 1 and err[0].startswith("helitwin: error:"), err
     log = read_log(out / "log.csv")  # kept up to the fault
-    assert 500 < len(log) < 1500
+    assert 0.5 < log.t[-1] < 1.5  # the rig's clock when the link went, after 1 s of it
     assert log["v_pitch"][-1] == 0.0 or log.metadata["status"].startswith("fault")
 
 
