@@ -119,7 +119,7 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
 
     serial_s = _median_time(serial, repeats) / n
     serial_python_s = _median_time(serial_python, repeats) / n
-    physics_s = physics_step_cost(rig, BATCH_SIMS, 2, min(n, 1000), repeats)
+    physics_s = physics_step_cost(rig, BATCH_SIMS, 2, duration, repeats)
     # 1 and 2 threads in alternation, so that a slow spell of the machine slows both.
     ceiling_before = parallel_ceiling()
     ratios, seconds, one = paired_ratios(batch(1), {"two": batch(2)}, repeats)
@@ -150,25 +150,46 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     }
 
 
-def physics_step_cost(rig: Rig, nsim: int, nthread: int, steps: int, repeats: int) -> float:
-    """Seconds per simulation per period of ``Batch.step`` alone (no controller, no Python
-    between the steps but the loop): the floor of any batched closed loop on this machine."""
+def physics_step_cost(rig: Rig, nsim: int, nthread: int, duration: float, repeats: int) -> float:
+    """Seconds per simulation per period of ``Batch.step`` alone on the paper's experiment.
+
+    Every simulation starts from the paper's initial pose and is driven, open loop, by the
+    voltages a closed-loop run of the paper's experiment applied (so the same trajectory,
+    contacts with the stop included); between the steps only the voltages are set. No
+    batched closed loop of the same experiment can cost less on this machine.
+    """
     import mujoco
     from mujoco import batch as mjbatch
 
+    from twin.experiments import (
+        RUN_EXTRA_COLUMNS,
+        make_controller,
+        paper_scenario,
+        simulate,
+    )
+    from twin.logs import RowBuffer
     from twin.sim import Twin
 
+    twin = Twin(rig)
+    rows = RowBuffer(RUN_EXTRA_COLUMNS)
+    simulate(twin, make_controller(rig.params, PAPER_TABLE_GAINS), paper_scenario(duration), rows)
+    voltages = rows.array()[:, 5:7]  # v_pitch, v_yaw
+    twin.reset()
+    qpos0 = twin.data.qpos.copy()
     b = mjbatch.Batch(rig.model, nsim, nthread)
-    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
-    b.bind("ctrl")[:, 0] = Twin(rig).trim_voltages()[0]  # hover: off the stops
-    b.forward()
+    qpos, ctrl = b.bind("qpos"), b.bind("ctrl")
     substeps = rig.params.substeps
 
     def run() -> None:
-        for _ in range(steps):
+        b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+        qpos[:] = qpos0
+        b.forward()
+        for vp, vy in voltages:
+            ctrl[:, 0] = vp
+            ctrl[:, 1] = vy
             b.step(nstep=substeps)
 
-    return _median_time(run, repeats) / (steps * nsim)
+    return _median_time(run, repeats) / (len(voltages) * nsim)
 
 
 def bench_dask(
