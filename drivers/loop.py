@@ -180,12 +180,6 @@ def run_loop(
         "stale_after_s": stale_after_s,
         **(metadata or {}),
     }
-    # Everything allocated so far goes to the permanent generation, before the sink's fork:
-    # a full collection in the loop would walk every object of numpy, MuJoCo and numba
-    # (76 ms for 127k objects here on 2026-12-16; 130 ms just after a fork, when each page
-    # it touches is copied) and stall the 1 kHz loop past the rig's watchdog. No collection
-    # first: the rig may be connected already, and its telemetry piles up meanwhile.
-    gc.freeze()
     # The sink process formats the log on the other core: a block written in the loop would
     # stall a 1 kHz loop for milliseconds (twin/logsink.py).
     writer = LogWriter(log_path, EXTRA_COLUMNS, meta, background=True)
@@ -201,6 +195,12 @@ def run_loop(
     t = 0.0
     fault: str | None = None
     cause: BaseException | None = None
+    # Everything allocated so far goes to the permanent generation until the loop ends: a
+    # full collection in the loop would walk every object of numpy, MuJoCo and numba (76 ms
+    # for 127k objects here on 2026-12-16; 130 ms just after the sink's fork, when each page
+    # it touches is copied) and stall the 1 kHz loop past the rig's watchdog. No collection
+    # first: the rig may be connected already, and its telemetry piles up meanwhile.
+    gc.freeze()
     try:
         rig.connect()
         rig.activate()
