@@ -285,6 +285,9 @@ class CompiledLoop:
         FloatingPointError
             If the controller's voltages were NaN; ``status[0]`` periods before it ran.
         """
+        if (rows.shape[0] and rows.shape[0] < count) or rows.shape[1:] != (ROW_WIDTH,):
+            # the compiled loop writes rows[i, j] without bounds checks
+            raise ValueError(f"rows: expected ({count}, {ROW_WIDTH}) or (0, {ROW_WIDTH})")
         tw = self._twin
         d = tw.data
         p, s = self._ctl

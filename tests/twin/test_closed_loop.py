@@ -16,7 +16,7 @@ import pytest
 
 from controllers import PAPER_TABLE_GAINS, HeliController, HeliControllerConfig
 from controllers.heli_kernel import STATE
-from twin.closed_loop import library_path
+from twin.closed_loop import ROW_WIDTH, CompiledLoop, library_path
 from twin.disturbance import PiecewiseConstant
 from twin.experiments import (
     RUN_EXTRA_COLUMNS,
@@ -165,3 +165,13 @@ def test_mj_step_comes_from_the_library_the_bindings_loaded() -> None:
     maps = Path("/proc/self/maps").read_text()
     assert str(library_path().resolve()) in maps
     assert maps.count(library_path().name) >= 1
+
+
+@pytest.mark.parametrize("shape", [(10, ROW_WIDTH - 1), (9, ROW_WIDTH), (0, 3)])
+def test_a_rows_buffer_the_compiled_loop_would_overrun_is_refused(shape) -> None:
+    rig = load_rig()
+    twin = Twin(rig)
+    loop = CompiledLoop(twin, make_controller(rig.params, PAPER_TABLE_GAINS), 0.0, 0.0, None)
+    with pytest.raises(ValueError, match="rows: expected"):
+        loop.run(0, 10, np.empty(shape))
+    assert twin.data.time == 0.0  # nothing ran
