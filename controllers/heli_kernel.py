@@ -22,7 +22,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["PARAMS", "STATE", "heli_update", "params_index", "state_index"]
+__all__ = ["PARAMS", "STATE", "heli_update"]
 
 PARAMS: tuple[str, ...] = (
     "k1", "k2", "k3", "k4", "k5", "k6",  # torque gains, SI
@@ -96,16 +96,6 @@ _S_TORQUE_P = STATE.index("torque_p")
 _S_TORQUE_Y = STATE.index("torque_y")
 _S_SAT_P = STATE.index("sat_p")
 _S_SAT_Y = STATE.index("sat_y")
-
-
-def params_index(name: str) -> int:
-    """Position of ``name`` in the ``params`` array."""
-    return PARAMS.index(name)
-
-
-def state_index(name: str) -> int:
-    """Position of ``name`` in the ``state`` array."""
-    return STATE.index(name)
 
 
 @numba.njit(cache=True, nogil=True)

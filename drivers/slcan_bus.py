@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 import can
+import serial
 from can.exceptions import error_check
 from can.interfaces.slcan import slcanBus
 
@@ -28,8 +29,6 @@ class BufferedSlcanBus(slcanBus):
 
     def _read(self, timeout: float | None) -> str | None:
         """The next line the adapter sent, terminator included, or None after ``timeout`` s."""
-        import serial
-
         deadline = serial.Timeout(timeout)
         buffer: bytearray = self._buffer
         port = self.serialPortOrig

@@ -173,7 +173,8 @@ def physics_step_cost(rig: Rig, nsim: int, nthread: int, duration: float, repeat
     twin = Twin(rig)
     rows = RowBuffer(RUN_EXTRA_COLUMNS)
     simulate(twin, make_controller(rig.params, PAPER_TABLE_GAINS), paper_scenario(duration), rows)
-    voltages = rows.array()[:, 5:7]  # v_pitch, v_yaw
+    v = [rows.columns.index(name) for name in ("v_pitch", "v_yaw")]
+    voltages = rows.array()[:, v]
     twin.reset()
     qpos0 = twin.data.qpos.copy()
     b = mjbatch.Batch(rig.model, nsim, nthread)
