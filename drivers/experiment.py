@@ -30,7 +30,7 @@ from twin.experiments import (
 from twin.rig import Rig, RigParams
 from twin.sim import Disturbance
 
-__all__ = ["InputDisturbance", "run_on_rig"]
+__all__ = ["InputDisturbance", "loop_summary", "run_on_rig"]
 
 
 class InputDisturbance:
@@ -67,6 +67,20 @@ class InputDisturbance:
         self._k += 1
         (a, b), (c, d) = self._kinv
         return vp + a * tp + b * ty, vy + c * tp + d * ty
+
+
+def loop_summary(timing: dict[str, Any]) -> dict[str, Any]:
+    """How the rig loop kept time, from :func:`drivers.loop.run_loop`'s timing.
+
+    ``periods`` logged, rig ticks ``ticks_caught_up`` (the controller stepped on the newest
+    angles) and ``ticks_lost`` (gaps beyond the stale limit), ``overruns`` (compute longer
+    than a period), ``longest_gap_ms`` between samples and ``period_p99_ms``.
+    """
+    keys = ("periods", "ticks_caught_up", "ticks_lost", "overruns", "longest_gap_ms")
+    return {
+        **{k: timing[k] for k in keys if k in timing},
+        "period_p99_ms": timing.get("period", {}).get("p99_ms"),
+    }
 
 
 def run_on_rig(
@@ -129,7 +143,7 @@ def run_on_rig(
             progress(min(1.0, t / scenario.duration))
         return refs
 
-    run_loop(
+    loop = run_loop(
         interface,
         controller,
         reference,
@@ -140,6 +154,7 @@ def run_on_rig(
         stale_after_s=stale_after_s,
     )
     metrics = run_metrics(log_path, rig.params, scenario)
+    metrics["loop"] = loop_summary(loop.timing)
     if compare:
         from twin.compare import compare_with_counterparts
 

@@ -5,7 +5,8 @@ Quanser's HIL task reads pace their loop) or by a host timer (each period polls 
 sample). Every period is logged with :class:`twin.logs.LogWriter` (the base columns, the
 voltages as sent after the limits, and the rig clock, host clock, sequence, status and
 fault bits); the sidecar gets the timing (period and jitter percentiles, overruns, late and
-missing samples) and the link's error counters.
+missing samples, rig ticks caught up or lost, the longest gap between samples) and the link's
+error counters.
 
 Any fault ends the run the same way: 0 V, deactivate, flush the log, and one
 :class:`drivers.interface.RigFault` line saying what happened. Faults: telemetry older than
@@ -170,7 +171,14 @@ def run_loop(
     n_max = int(duration / period * 1.5) + 1000
     periods = np.zeros(n_max)  # host time between period starts, s
     compute = np.zeros(n_max)  # host time from sample receipt to command sent, s
-    counters = {"overruns": 0, "late_samples": 0, "missing_samples": 0, "ticks_caught_up": 0}
+    counters = {
+        "overruns": 0,
+        "late_samples": 0,
+        "missing_samples": 0,
+        "ticks_caught_up": 0,  # rig ticks without a period of their own, stepped in catch-up
+        "ticks_lost": 0,  # rig ticks beyond the catch-up limit: the controller never saw them
+    }
+    longest_gap = 0.0  # rig time between consecutive samples the loop used, s
     max_catch_up = max(1, round(stale_after_s / period))  # beyond that the sample is stale
     meta = {
         **rig.metadata(),
@@ -250,10 +258,16 @@ def run_loop(
                 # Rig ticks whose samples never reached us still passed for the controller:
                 # step it once per tick (on the newest angles) so that its integrator and
                 # filters, discretised at the rig's period, keep time with the rig.
-                missed = round((sample.timestamp - prev.timestamp) / period) - 1
-                for _ in range(min(max(missed, 0), max_catch_up)):
+                # Beyond ``max_catch_up`` ticks the newest angles stand for samples older than
+                # the stale limit: those ticks are counted as lost, not stepped.
+                gap = sample.timestamp - prev.timestamp
+                longest_gap = max(longest_gap, gap)
+                missed = max(round(gap / period) - 1, 0)
+                caught_up = min(missed, max_catch_up)
+                for _ in range(caught_up):
                     controller.update(pitch, yaw, pitch_ref, yaw_ref)
-                counters["ticks_caught_up"] += min(max(missed, 0), max_catch_up)
+                counters["ticks_caught_up"] += caught_up
+                counters["ticks_lost"] += missed - caught_up
             prev = sample
             v_pitch, v_yaw = controller.update(pitch, yaw, pitch_ref, yaw_ref)
             vp, vy = rig.write(v_pitch, v_yaw)
@@ -300,6 +314,7 @@ def run_loop(
             "jitter": _percentiles_ms(np.abs(periods[: max(0, n - 1)] - period)),
             "compute": _percentiles_ms(compute[:n]),
             **counters,
+            "longest_gap_ms": longest_gap * 1e3,
         }
         try:
             errors = rig.errors()

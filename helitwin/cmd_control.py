@@ -203,6 +203,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         _print_metrics(result.metrics)
         figures = ", ".join(str(f) for f in result.figures)
         print(f"wrote {result.log} (+ .json), {out / 'metrics.json'}, {figures}")
+        loop = result.metrics.get("loop")
+        if loop:
+            print(_loop_line(loop))
         comparison = result.metrics.get("comparison")
         if comparison:
             verdicts = ", ".join(
@@ -212,6 +215,22 @@ def cmd_run(args: argparse.Namespace) -> int:
             )
             print(f"twin counterparts: {verdicts}; report {comparison['report']}")
     return 0
+
+
+def _loop_line(loop: dict[str, Any]) -> str:
+    """One line on how the rig loop kept time (drivers.experiment.loop_summary)."""
+    ticks = loop["periods"] + loop["ticks_caught_up"] + loop["ticks_lost"]
+    line = (
+        f"rig loop: {loop['periods']}/{ticks} rig ticks were periods, "
+        f"{loop['ticks_caught_up']} caught up, {loop['overruns']} overruns, "
+        f"longest gap {loop['longest_gap_ms']:.1f} ms"
+    )
+    if loop["ticks_lost"]:
+        line += (
+            f"; WARNING {loop['ticks_lost']} ticks lost in gaps beyond the stale limit "
+            "(the host stalled: the controller's integrator lost that time)"
+        )
+    return line
 
 
 def _print_metrics(metrics: dict[str, Any]) -> None:

@@ -70,13 +70,17 @@ def test_run_cli_on_the_serial_emulator(tmp_path, emulator, capsys):
     assert code == 0
     log = read_log(out / "log.csv")
     assert log.metadata["source"]["interface"] == "SerialRig"
-    # Every rig tick of the 1.5 s is a logged period or a catch-up step: how many are
+    # Every rig tick of the 1.5 s is a logged period, a catch-up step or lost: how many are
     # caught up depends on the machine's load (tests/drivers/test_emulator.py).
+    timing = log.metadata["timing"]
     ticks = round(log.t[-1] / 1e-3) + 1
-    assert log.t[-1] > 1.4 and len(log) + log.metadata["timing"]["ticks_caught_up"] == ticks
-    assert (out / "metrics.json").exists()
+    assert log.t[-1] > 1.4
+    assert len(log) + timing["ticks_caught_up"] + timing["ticks_lost"] == ticks
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["loop"]["periods"] == len(log)
+    assert metrics["loop"]["ticks_lost"] == timing["ticks_lost"]
     # The twin counterparts and the comparison come without being asked.
-    comparison = json.loads((out / "metrics.json").read_text())["comparison"]
+    comparison = metrics["comparison"]
     assert {"closed loop", "open loop"} <= set(comparison)
     assert (out / "compare" / "report.html").stat().st_size > 1000
     assert (out / "compare" / "twin" / "closed_loop" / "log.csv").exists()
@@ -153,3 +157,13 @@ def test_disturbance_scenario_on_a_rig_goes_through_the_motors(tmp_path, rig):
     before = (log.t > 10.0) & (log.t < 12.0)
     shift = np.mean(log["v_pitch"][settled]) - np.mean(log["v_pitch"][before])
     assert abs(shift) < 0.05 * 0.3 / rig.params.K_pp
+
+
+def test_the_loop_line_warns_of_lost_ticks():
+    from helitwin.cmd_control import _loop_line
+
+    loop = {"periods": 900, "ticks_caught_up": 90, "ticks_lost": 10, "overruns": 3}
+    line = _loop_line({**loop, "longest_gap_ms": 31.0})
+    assert line.startswith("rig loop: 900/1000 rig ticks were periods, 90 caught up")
+    assert "WARNING 10 ticks lost" in line and "31.0 ms" in line
+    assert "WARNING" not in _loop_line({**loop, "ticks_lost": 0, "longest_gap_ms": 2.0})

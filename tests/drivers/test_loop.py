@@ -93,6 +93,42 @@ def test_encoder_jump_is_a_fault(tmp_path, pd):
             run_loop(rig, pd, hold, 1.0, tmp_path / "run.csv")
 
 
+class GappyTwinRig(TwinRig):
+    """Loses telemetry ticks 100-129 (a gap longer than the stale limit) and 200-204."""
+
+    def _on_telemetry(self, m):
+        if 100 <= m.tick < 130 or 200 <= m.tick < 205:
+            return
+        super()._on_telemetry(m)
+
+
+class Counting:
+    def __init__(self) -> None:
+        self.updates = 0
+
+    def reset(self, pitch: float, yaw: float) -> None:
+        pass
+
+    def update(self, pitch, yaw, pitch_ref, yaw_ref):
+        self.updates += 1
+        return 0.0, 0.0
+
+
+def test_lost_ticks_are_caught_up_to_the_stale_limit_and_counted_beyond(tmp_path):
+    """Each rig tick is a logged period, a catch-up step of the controller (up to the stale
+    limit's worth of ticks per gap) or counted lost: the sidecar accounts for every one."""
+    controller = Counting()
+    with GappyTwinRig() as rig:
+        result = run_loop(rig, controller, hold, 0.5, tmp_path / "run.csv", stale_after_s=0.02)
+    log = read_log(tmp_path / "run.csv")
+    timing = result.timing
+    assert (timing["ticks_caught_up"], timing["ticks_lost"]) == (20 + 5, 30 - 20)
+    assert timing["longest_gap_ms"] == pytest.approx(31.0)
+    assert controller.updates == len(log) + timing["ticks_caught_up"]
+    ticks = round(log.t[-1] / 1e-3) + 1
+    assert len(log) + timing["ticks_caught_up"] + timing["ticks_lost"] == ticks
+
+
 def test_timer_pacing_on_the_realtime_twin(tmp_path, pd):
     with TwinRig(realtime=True) as rig:
         result = run_loop(rig, pd, hold, 0.3, tmp_path / "run.csv", pacing="timer")
