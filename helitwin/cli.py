@@ -224,7 +224,7 @@ def _summary(r: dict[str, Any]) -> str:
         return (
             f"{name:<20} {r['per_control_step_us']:.2f} us per simulated step vs serial "
             f"{r['serial_us']:.2f} us: ratio {r['ratio']:.2f} (target <= {r['target_ratio']}; "
-            f"Batch.step alone {r['physics_only_ratio']:.2f}, against the serial loop stepped "
+            f"MuJoCo alone {r['physics_only_ratio']:.2f}, against the serial loop stepped "
             f"from Python {r['ratio_vs_python_serial']:.2f}); "
             f"1 -> 2 threads {r['thread_speedup']:.2f}x (target >= {r['target_thread_speedup']}; "
             f"two independent MuJoCo processes reach {r['two_process_ceiling']:.2f}x here, so "

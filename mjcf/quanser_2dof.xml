@@ -8,7 +8,9 @@
 
   <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
 
-  <size memory="1M"/>
+  <!-- userdata: the slots twin/batch_control.py marks a batch's simulations with (the engine
+       never reads them; a plain twin leaves them at zero). -->
+  <size memory="1M" nuserdata="3"/>
 
   <custom>
     <!-- Rig facts that MuJoCo has no element for. -->

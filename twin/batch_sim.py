@@ -1,24 +1,31 @@
-"""Many closed-loop runs at once: ``mujoco.batch`` for the physics, numpy for the controller.
+"""Many closed-loop runs at once on ``mujoco.batch``, with the controller inside the steps.
 
 :func:`simulate_batch` is :func:`twin.experiments.simulate` for ``nsim`` simulations: each has
 its own compiled model (a rig from :func:`twin.rig.load_rig`, so that the MJCF stays the one
 home of every parameter; ``Batch.set_models`` runs simulation ``i`` on ``models[i]``), its own
-initial pose and its own piecewise-constant disturbance; the controller is a
-:class:`controllers.batch.BatchHeliController`. The loop per control period is the scalar
-twin's (:class:`twin.sim.Twin`): read the encoders at ``t_k`` (quantised exactly as
+initial pose and its own piecewise-constant disturbance, and its own controller configuration
+(from a :class:`controllers.batch.BatchHeliController`). The loop per control period is the
+scalar twin's (:class:`twin.sim.Twin`): read the encoders at ``t_k`` (quantised exactly as
 :mod:`twin.calibration`), compute the voltages, clip them to the rig's limits, apply them and
 the disturbance torques for ``substeps`` physics steps.
 
-``mujoco.batch`` is bit-identical to one ``MjData`` per simulation at any thread count, and the
-numpy controller is bit-identical to the scalar one (see :mod:`controllers.batch`), so a
-simulation of a batch gives the doubles of ``Twin`` + ``HeliController``, whatever the number
-of threads and whichever other simulations share its batch.
+Two engines give the same doubles (tested against each other and against the scalar twin):
 
-Threads: ``nthread`` lanes, each a contiguous share of the simulations with a one-thread
-``Batch`` and a controller of its own, in Python threads. ``Batch.step`` releases the GIL, so a
-lane's numpy runs while the others step; one ``Batch`` with MuJoCo's threads would leave the
-controller between two steps serial (a tenth of a step at 1024 simulations), and 2 threads
-would give 1.4-1.5x instead of the machine's ~1.8x (``helitwin bench --only batch``).
+- ``"compiled"`` (the default): the period's work runs inside MuJoCo's ``mj_step`` as a
+  compiled ``mjcb_control`` callback (:mod:`twin.batch_control`), calling the controller's
+  one compiled law (:func:`controllers.heli_kernel.heli_update`, what a rig runs). One
+  ``Batch`` on ``nthread`` of MuJoCo's threads then steps a whole block of periods per call,
+  each simulation's data hot in the cache, with no Python and no GIL between periods.
+- ``"numpy"``: the loop in Python per period, with the controller vectorised over the batch
+  in numpy (:class:`controllers.batch.BatchHeliController`), one lane (a contiguous share of
+  the simulations, a one-thread ``Batch`` and a controller of its own) per Python thread;
+  ``Batch.step`` releases the GIL, so a lane's numpy runs while the others step.
+
+``mujoco.batch`` is bit-identical to one ``MjData`` per simulation at any thread count, and
+both controllers are bit-identical to the scalar one, so a simulation of a batch gives the
+doubles of ``Twin`` + ``HeliController``, whatever the engine, the number of threads and
+whichever other simulations share its batch. ``helitwin bench --only batch`` measures the
+compiled engine against the serial closed loop and from 1 to 2 threads.
 
 Metrics are accumulated as the run goes, in blocks of :data:`BLOCK_STEPS` control periods, with
 the definitions of :func:`twin.metrics.axis_metrics` (a test checks them against it), so a
@@ -38,6 +45,9 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from controllers.batch import BatchHeliController
+from controllers.helicopter import HeliController
+from twin import batch_control
+from twin.batch_control import CHANNELS
 from twin.disturbance import PiecewiseConstant
 from twin.errors import UserError
 from twin.rig import RigParams
@@ -293,6 +303,7 @@ def simulate_batch(
     record: bool = False,
     steady_window: float = 5.0,
     progress: Callable[[float], None] | None = None,
+    engine: str = "compiled",
 ) -> BatchRun:
     """Run ``len(models)`` closed loops for ``duration`` s on one :class:`mujoco.batch.Batch`.
 
@@ -313,15 +324,24 @@ def simulate_batch(
     disturbance : BatchDisturbance, optional
         External torques, evaluated at the simulation time before each period (as ``Twin``).
     nthread : int, default 1
-        Threads, each running the closed loops of a contiguous share of the simulations on a
-        ``Batch`` and a controller of its own (results do not depend on it). With more than
-        one, ``controller`` gives the configurations and keeps its own state.
+        Threads: MuJoCo's threads of the ``Batch`` (compiled engine), or Python threads each
+        running a contiguous share of the simulations on a ``Batch`` and a controller of its
+        own (numpy engine). Results do not depend on it. The compiled engine, or the numpy
+        engine with more than one thread, takes the configurations from ``controller`` and
+        leaves its state alone.
     record : bool, default False
         Keep every sample in :attr:`BatchRun.trajectories` (memory ``6 nsim n`` doubles).
     steady_window : float, default 5.0
         Seconds at the end for the steady-state metrics, s.
     progress : callable, optional
         Called with the fraction done.
+    engine : {"compiled", "numpy"}, default "compiled"
+        ``"compiled"``: the controller runs inside MuJoCo's steps as a compiled
+        ``mjcb_control`` callback (:mod:`twin.batch_control`), one ``Batch`` on ``nthread``
+        of MuJoCo's threads steps whole blocks of periods, and no Python runs between
+        periods; it needs the MJCF's ``userdata`` slots (models without them run on
+        ``"numpy"``). ``"numpy"``: the loop above in Python, with ``controller`` vectorised in
+        numpy, one lane per thread. Both give the same doubles.
 
     Returns
     -------
@@ -410,6 +430,10 @@ def simulate_batch(
         record=record,
         steady_window=steady_window,
     )
+    if engine not in ("compiled", "numpy"):
+        raise UserError(f"batch simulation: engine must be 'compiled' or 'numpy', got {engine!r}")
+    if engine == "compiled" and all(m.nuserdata == batch_control.USERDATA for m in models):
+        return _run_compiled(sims, controller, loop, progress, nthread)
     lanes = min(nthread, nsim)
     if lanes == 1:
         return _run_lane(sims, controller, loop, progress, threading.Event())
@@ -509,7 +533,7 @@ def _run_lane(
     models = sims.models
     nsim = len(models)
     n, dt, pitch_ref, yaw_ref = loop.n, loop.dt, loop.pitch_ref, loop.yaw_ref
-    pitch_min, pitch_max = sims.pitch_min, sims.pitch_max
+    pitch_min = sims.pitch_min
     vmax_p, vmax_y = sims.vmax_p, sims.vmax_y
     cpr_p, cpr_y, sign_p, sign_y = sims.cpr_p, sims.cpr_y, sims.sign_p, sims.sign_y
     start_p, start_y = sims.start_p, sims.start_y
@@ -547,21 +571,13 @@ def _run_lane(
 
     th, ps = true_angles()
     controller.reset(*measured(th, ps))
-    t_last = (n - 1) * dt
-    acc_p = _AxisAccumulator(start_p, pitch_ref, vmax_p, t_last, loop.steady_window)
-    acc_y = _AxisAccumulator(start_y, yaw_ref, vmax_y, t_last, loop.steady_window)
-    finite = np.ones(nsim, dtype=bool)
-    left = np.zeros(nsim, dtype=bool)  # has been clear of both stops
-    hit = np.zeros(nsim, dtype=bool)
-    names = ("pitch", "yaw", "v_pitch", "v_yaw", "pitch_true", "yaw_true")
-    rec = {k: np.empty((nsim, n)) for k in names} if loop.record else None
+    metrics = _Metrics(sims, loop)
+    rec = _Recorder(nsim, n) if loop.record else None
     block = min(BLOCK_STEPS, n)
     # Step-major blocks (one contiguous row per period): the loop writes a row, and the
     # accumulators reduce along the steps over a block that stays in the cache.
-    buf = {k: np.empty((block, nsim)) for k in ("pitch", "yaw", "v_pitch", "v_yaw", "th")}
-    b_mp, b_my, b_vp, b_vy, b_th = (buf[k] for k in ("pitch", "yaw", "v_pitch", "v_yaw", "th"))
-    lo, hi = pitch_min + STOP_MARGIN_RAD, pitch_max - STOP_MARGIN_RAD
-    times = np.arange(n) * dt  # t_k = k dt, as twin.experiments.simulate
+    buf = np.empty((len(CHANNELS), block, nsim))
+    b_mp, b_my, b_vp, b_vy, b_th, b_ps = buf
     every = max(1, n // 100)
     substeps = loop.substeps
     update, step = controller.update, b.step
@@ -573,7 +589,7 @@ def _run_lane(
         nan = np.isnan(vp)
         nan |= np.isnan(vy)
         if nan.any():  # Twin.step refuses NaN; here the simulation fails and gets 0 V
-            finite &= ~nan
+            metrics.finite &= ~nan
             vp = np.where(nan, 0.0, vp)
             vy = np.where(nan, 0.0, vy)
         i = k - k0
@@ -595,42 +611,191 @@ def _run_lane(
         b_mp[i] = mp
         b_my[i] = my
         b_th[i] = th
-        if rec is not None:
-            for key, value in zip(names, (mp, my, row_vp, row_vy, th, ps), strict=True):
-                rec[key][:, k] = value
+        b_ps[i] = ps
         if i == block - 1 or k == n - 1:
-            m = i + 1
-            tb = times[k0 : k + 1]
-            acc_p.feed(k0, tb, b_mp[:m], b_vp[:m])
-            acc_y.feed(k0, tb, b_my[:m], b_vy[:m])
-            for key in ("pitch", "yaw", "v_pitch", "v_yaw"):
-                finite &= np.isfinite(buf[key][:m]).all(axis=0)
-            # A stop is hit at step k when the pitch is not clear of the stops after it was
-            # clear at some step before k (the run starting on the lower stop does not count).
-            clear = (b_th[:m] > lo) & (b_th[:m] < hi)
-            was_clear = np.logical_or.accumulate(clear, axis=0)
-            was_clear[1:] = was_clear[:-1].copy()
-            was_clear[0] = False
-            was_clear |= left
-            hit |= (was_clear & ~clear).any(axis=0)
-            left |= clear.any(axis=0)
+            metrics.feed(k0, buf[:, : i + 1])
+            if rec is not None:
+                rec.store(k0, buf[:, : i + 1])
             k0 = k + 1
             if stop.is_set():
                 raise _Stopped
         if progress is not None and k % every == 0:
             progress(k / n)
     warnings = b.warning[:, :, 1].sum(axis=1).astype(int)  # (lastinfo, number)
-    trajectories = None
-    if rec is not None:
-        trajectories = {"t": times, **rec}
-    return BatchRun(
-        pitch=acc_p.result(dt),
-        yaw=acc_y.result(dt),
-        finite=finite,
-        hit_stop=hit,
-        warnings=warnings,
-        trajectories=trajectories,
-    )
+    return metrics.result(warnings, None if rec is None else rec.trajectories(dt))
+
+
+def _run_compiled(
+    sims: _Sims,
+    controller: BatchHeliController,
+    loop: _Loop,
+    progress: Callable[[float], None] | None,
+    nthread: int,
+) -> BatchRun:
+    """The closed loops of ``sims`` with the controller inside ``Batch.step``.
+
+    Each simulation's controller is a ``HeliController`` of its configuration, reset on the
+    encoders' first reading as the numpy loop resets its controller; its kernel arrays are
+    rows of a table that :func:`twin.batch_control.control` advances per period. A block of
+    :data:`BLOCK_STEPS` periods is one ``Batch.step`` call; its samples come back in the
+    block buffer and feed the metrics as the numpy loop's blocks do.
+    """
+    from controllers.heli_kernel import PARAMS, STATE
+
+    bc = batch_control
+    models = sims.models
+    nsim = len(models)
+    n, dt = loop.n, loop.dt
+    m0 = models[0]
+    qa_p, qa_y = _address(m0, "pitch", "jnt_qposadr"), _address(m0, "yaw", "jnt_qposadr")
+    va_p, va_y = _address(m0, "pitch", "jnt_dofadr"), _address(m0, "yaw", "jnt_dofadr")
+    act_p, act_y = m0.actuator("pitch_motor").id, m0.actuator("yaw_motor").id
+    b = mjbatch.Batch(m0, nsim, max(1, min(nthread, nsim)))
+    b.set_models(models)
+    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+    qpos, userdata = b.bind("qpos"), b.bind("userdata")
+    if qa_p is not None:
+        qpos[:, qa_p] = sims.start_p
+    if qa_y is not None:
+        qpos[:, qa_y] = sims.start_y
+    b.forward()  # as Twin.reset: mj_forward at the initial pose (userdata 0: no control)
+    th = qpos[:, qa_p].copy() if qa_p is not None else np.zeros(nsim)
+    ps = qpos[:, qa_y].copy() if qa_y is not None else np.zeros(nsim)
+    res_p, res_y = 2.0 * math.pi / sims.cpr_p, 2.0 * math.pi / sims.cpr_y
+    zero_y = np.zeros(nsim)
+    mp0 = _encoder(th, sims.cpr_p, sims.sign_p, sims.pitch_min, res_p)
+    my0 = _encoder(ps, sims.cpr_y, sims.sign_y, zero_y, res_y)
+
+    col = {name: i for i, name in enumerate(bc.SIM_COLUMNS)}
+    table = np.zeros((nsim, len(bc.SIM_COLUMNS)))
+    np_, ns_ = len(PARAMS), len(STATE)
+    scalar: dict[int, HeliController] = {}  # one controller per distinct configuration
+    for i, config in enumerate(controller.configs):
+        ctl = scalar.get(id(config))
+        if ctl is None:
+            ctl = scalar[id(config)] = HeliController(config)
+        ctl.reset(float(mp0[i]), float(my0[i]))
+        p, s_ = ctl.kernel_arrays
+        table[i, :np_] = p
+        table[i, np_ : np_ + ns_] = s_
+    encoder: dict[str, np.ndarray | float] = {
+        "sign_p": sims.sign_p, "cpr_p": sims.cpr_p, "zero_p": sims.pitch_min, "res_p": res_p,
+        "sign_y": sims.sign_y, "cpr_y": sims.cpr_y, "zero_y": zero_y, "res_y": res_y,
+        "vmax_p": sims.vmax_p, "vmax_y": sims.vmax_y,
+        "ref_p": loop.pitch_ref, "ref_y": loop.yaw_ref,
+    }  # fmt: skip
+    for name, value in encoder.items():
+        table[:, col[name]] = value
+    block = min(BLOCK_STEPS, n)
+    buf = np.full((nsim, block, len(CHANNELS)), np.nan)
+    if sims.values is not None and loop.times is not None:
+        dist_times = np.ascontiguousarray(loop.times, dtype=np.float64)
+        dist_values = np.ascontiguousarray(sims.values, dtype=np.float64)
+    else:
+        dist_times, dist_values = np.zeros(1), np.zeros((nsim, 1, 2))
+    dist_m = 0 if sims.values is None or loop.times is None else dist_times.size
+
+    def adr(a: int | None) -> float:
+        return -1.0 if a is None else float(a)
+
+    header = np.array(
+        [
+            table.ctypes.data, buf.ctypes.data, block, nsim,
+            dist_times.ctypes.data, dist_values.ctypes.data, dist_m, loop.substeps,
+            adr(qa_p), adr(qa_y), adr(va_p), adr(va_y), act_p, act_y, m0.nq, m0.nv,
+        ],
+        dtype=np.float64,
+    )  # fmt: skip
+    assert header.size == len(bc.HEADER)
+    userdata[:, 0] = bc.MAGIC
+    userdata[:, 1] = float(header.ctypes.data)
+    userdata[:, 2] = np.arange(nsim, dtype=np.float64)
+    metrics = _Metrics(sims, loop)
+    rec = _Recorder(nsim, n) if loop.record else None
+    step_col, nan_col = col["step"], col["nan"]
+    try:
+        with bc.installed():
+            for k0 in range(0, n, block):
+                count = min(block, n - k0)
+                table[:, step_col] = 0.0
+                b.step(nstep=count * loop.substeps)
+                # A simulation MuJoCo reset (a warning) lost its userdata: it stopped being
+                # controlled, so its samples are not the closed loop's; it counts as failed.
+                done = table[:, step_col] == count * loop.substeps
+                metrics.finite &= done & (table[:, nan_col] == 0.0)
+                part = np.ascontiguousarray(buf[:, :count].transpose(2, 1, 0))  # step-major
+                metrics.feed(k0, part)
+                if rec is not None:
+                    rec.store(k0, part)
+                if progress is not None:
+                    progress((k0 + count) / n)
+    finally:
+        userdata[:, 0] = 0.0  # no stale address survives the run (Batch.get_data, say)
+    # the tables must outlive every call that read them
+    del header, table, buf, dist_times, dist_values
+    warnings = b.warning[:, :, 1].sum(axis=1).astype(int)  # (lastinfo, number)
+    return metrics.result(warnings, None if rec is None else rec.trajectories(dt))
+
+
+class _Metrics:
+    """The per-simulation metrics of a run, fed a block of samples at a time."""
+
+    def __init__(self, sims: _Sims, loop: _Loop) -> None:
+        nsim = len(sims.models)
+        self.dt = loop.dt
+        self.times = np.arange(loop.n) * loop.dt  # t_k = k dt, as twin.experiments.simulate
+        t_last = (loop.n - 1) * loop.dt
+        window = loop.steady_window
+        self.acc_p = _AxisAccumulator(sims.start_p, loop.pitch_ref, sims.vmax_p, t_last, window)
+        self.acc_y = _AxisAccumulator(sims.start_y, loop.yaw_ref, sims.vmax_y, t_last, window)
+        self.finite = np.ones(nsim, dtype=bool)
+        self.left = np.zeros(nsim, dtype=bool)  # has been clear of both stops
+        self.hit = np.zeros(nsim, dtype=bool)
+        self.lo = sims.pitch_min + STOP_MARGIN_RAD
+        self.hi = sims.pitch_max - STOP_MARGIN_RAD
+
+    def feed(self, k0: int, block: np.ndarray) -> None:
+        """Periods ``k0 ..`` of ``block``: :data:`CHANNELS` x periods x simulations."""
+        b_mp, b_my, b_vp, b_vy, b_th = block[0], block[1], block[2], block[3], block[4]
+        tb = self.times[k0 : k0 + block.shape[1]]
+        self.acc_p.feed(k0, tb, b_mp, b_vp)
+        self.acc_y.feed(k0, tb, b_my, b_vy)
+        for channel in (b_mp, b_my, b_vp, b_vy):
+            self.finite &= np.isfinite(channel).all(axis=0)
+        # A stop is hit at step k when the pitch is not clear of the stops after it was
+        # clear at some step before k (the run starting on the lower stop does not count).
+        clear = (b_th > self.lo) & (b_th < self.hi)
+        was_clear = np.logical_or.accumulate(clear, axis=0)
+        was_clear[1:] = was_clear[:-1].copy()
+        was_clear[0] = False
+        was_clear |= self.left
+        self.hit |= (was_clear & ~clear).any(axis=0)
+        self.left |= clear.any(axis=0)
+
+    def result(self, warnings: np.ndarray, trajectories: dict[str, np.ndarray] | None) -> BatchRun:
+        return BatchRun(
+            pitch=self.acc_p.result(self.dt),
+            yaw=self.acc_y.result(self.dt),
+            finite=self.finite,
+            hit_stop=self.hit,
+            warnings=warnings,
+            trajectories=trajectories,
+        )
+
+
+class _Recorder:
+    """Every sample of a run (``record=True``), simulation-major."""
+
+    def __init__(self, nsim: int, n: int) -> None:
+        self.rec = {k: np.empty((nsim, n)) for k in CHANNELS}
+
+    def store(self, k0: int, block: np.ndarray) -> None:
+        for key, channel in zip(CHANNELS, block, strict=True):
+            self.rec[key][:, k0 : k0 + block.shape[1]] = channel.T
+
+    def trajectories(self, dt: float) -> dict[str, np.ndarray]:
+        n = next(iter(self.rec.values())).shape[1]
+        return {"t": np.arange(n) * dt, **self.rec}
 
 
 def _concat(runs: list[BatchRun]) -> BatchRun:

@@ -16,10 +16,11 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
+import numpy as np
+
 from controllers import PAPER_TABLE_GAINS
 from controllers.batch import BatchHeliController
 from twin.bench import median_time as _median_time
-from twin.bench import paired_ratios
 from twin.rig import Rig
 
 __all__ = ["bench_batch", "bench_dask", "physics_step_cost"]
@@ -117,16 +118,26 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
 
         return run
 
-    serial_s = _median_time(serial, repeats) / n
-    serial_python_s = _median_time(serial_python, repeats) / n
-    physics_s = physics_step_cost(rig, BATCH_SIMS, 2, duration, repeats)
-    # 1 and 2 threads in alternation, so that a slow spell of the machine slows both.
+    floor = physics_step_cost(rig, BATCH_SIMS, 2, duration, 1, prepared=True)
+    # Round by round, every figure a moment apart, so that a slow spell of the machine slows
+    # the two sides of a ratio together (run times here drift by 2x within a session).
     ceiling_before = parallel_ceiling()
-    ratios, seconds, one = paired_ratios(batch(1), {"two": batch(2)}, repeats)
+    rounds: dict[str, list[float]] = {k: [] for k in ("serial", "python", "t1", "t2", "floor")}
+    for _ in range(repeats):
+        rounds["serial"].append(_median_time(serial, 5) / n)
+        rounds["python"].append(_median_time(serial_python, 1) / n)
+        rounds["t1"].append(_median_time(batch(1), 1) / (n * BATCH_SIMS))
+        rounds["t2"].append(_median_time(batch(2), 1) / (n * BATCH_SIMS))
+        rounds["floor"].append(floor())
     ceiling = statistics.median([ceiling_before, parallel_ceiling()])
-    t1 = one / (n * BATCH_SIMS)
-    t2 = seconds["two"] / (n * BATCH_SIMS)
-    speedup = 1.0 / ratios["two"]
+    med = statistics.median
+
+    def ratio(a: str, b: str) -> float:
+        return med([x / y for x, y in zip(rounds[a], rounds[b], strict=True)])
+
+    serial_s, serial_python_s = med(rounds["serial"]), med(rounds["python"])
+    t1, t2, physics_s = med(rounds["t1"]), med(rounds["t2"]), med(rounds["floor"])
+    speedup = ratio("t1", "t2")
     raw = raw_step_cost(rig, excitation(rig, duration), repeats)
     return {
         "name": "batch_paper",
@@ -135,12 +146,12 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
         "raw_mj_step_us": raw * 1e6,
         "per_control_step_us": t2 * 1e6,
         "serial_us": serial_s * 1e6,
-        "ratio": t2 / serial_s,
+        "ratio": ratio("t2", "serial"),
         "target_ratio": 0.5,
         "serial_python_us": serial_python_s * 1e6,
-        "ratio_vs_python_serial": t2 / serial_python_s,
+        "ratio_vs_python_serial": ratio("t2", "python"),
         "physics_only_us": physics_s * 1e6,
-        "physics_only_ratio": physics_s / serial_s,
+        "physics_only_ratio": ratio("floor", "serial"),
         "threads_1_us": t1 * 1e6,
         "threads_2_us": t2 * 1e6,
         "thread_speedup": speedup,
@@ -150,13 +161,16 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     }
 
 
-def physics_step_cost(rig: Rig, nsim: int, nthread: int, duration: float, repeats: int) -> float:
-    """Seconds per simulation per period of ``Batch.step`` alone on the paper's experiment.
+def physics_step_cost(
+    rig: Rig, nsim: int, nthread: int, duration: float, repeats: int, prepared: bool = False
+) -> Any:
+    """Seconds per simulation per period of MuJoCo alone on the paper's experiment.
 
     Every simulation starts from the paper's initial pose and is driven, open loop, by the
     voltages a closed-loop run of the paper's experiment applied (so the same trajectory,
-    contacts with the stop included); between the steps only the voltages are set. No
-    batched closed loop of the same experiment can cost less on this machine.
+    contacts with the stop included), in one ``Batch.rollout`` on ``nthread`` threads: no
+    controller, no Python between the steps. No batched closed loop of the same experiment
+    can cost less on this machine. With ``prepared``, returns a call that times one run.
     """
     import mujoco
     from mujoco import batch as mjbatch
@@ -178,18 +192,25 @@ def physics_step_cost(rig: Rig, nsim: int, nthread: int, duration: float, repeat
     twin.reset()
     qpos0 = twin.data.qpos.copy()
     b = mjbatch.Batch(rig.model, nsim, nthread)
-    qpos, ctrl = b.bind("qpos"), b.bind("ctrl")
+    qpos = b.bind("qpos")
     substeps = rig.params.substeps
+    nstep = len(voltages) * substeps
+    control = np.ascontiguousarray(
+        np.broadcast_to(np.repeat(voltages, substeps, axis=0), (nsim, nstep, 2))
+    )
+    out = {"qpos": np.empty((nsim, nstep, rig.model.nq))}
 
     def run() -> None:
         b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
         qpos[:] = qpos0
         b.forward()
-        for vp, vy in voltages:
-            ctrl[:, 0] = vp
-            ctrl[:, 1] = vy
-            b.step(nstep=substeps)
+        b.rollout(nstep, control, record=("qpos",), out=out)
 
+    def timed() -> float:
+        return _median_time(run, 1) / (len(voltages) * nsim)
+
+    if prepared:
+        return timed
     return _median_time(run, repeats) / (len(voltages) * nsim)
 
 

@@ -37,7 +37,15 @@ from twin.calibration import _EDGE_TOL
 from twin.disturbance import PiecewiseConstant
 from twin.sim import Twin
 
-__all__ = ["ROW_WIDTH", "STATUS", "CompiledLoop", "library_path", "run_periods"]
+__all__ = [
+    "ROW_WIDTH",
+    "STATUS",
+    "CompiledLoop",
+    "clip",
+    "encoder_angle",
+    "library_path",
+    "run_periods",
+]
 
 ROW_WIDTH = 17
 """Columns of a row: ``twin.logs.BASE_COLUMNS`` + ``twin.experiments.RUN_EXTRA_COLUMNS``."""
@@ -123,6 +131,18 @@ def _torques(times: np.ndarray, values: np.ndarray, t: float) -> tuple[float, fl
 
 
 @numba.njit(cache=True, nogil=True)
+def encoder_angle(angle: float, sign: float, cpr: float, zero: float, resolution: float) -> float:
+    """What :meth:`twin.sim.Twin.sense` reads for ``angle`` (rad): whole counts from ``zero``."""
+    return zero + sign * math.floor(sign * (angle - zero) * cpr / _TWO_PI + _EDGE_TOL) * resolution
+
+
+@numba.njit(cache=True, nogil=True)
+def clip(v: float, v_max: float) -> float:
+    """``v`` within ``+-v_max``, as :meth:`twin.sim.Twin.step` clips it."""
+    return v_max if v > v_max else (-v_max if v < -v_max else v)
+
+
+@numba.njit(cache=True, nogil=True)
 def run_periods(
     model: int,
     data: int,
@@ -196,15 +216,15 @@ def run_periods(
         else:
             mp = th
             my = ps
-        pitch = zp + sp * math.floor(sp * (mp - zp) * cp / _TWO_PI + _EDGE_TOL) * rp
-        yaw = zy + sy * math.floor(sy * (my - zy) * cy / _TWO_PI + _EDGE_TOL) * ry
+        pitch = encoder_angle(mp, sp, cp, zp, rp)
+        yaw = encoder_angle(my, sy, cy, zy, ry)
         vp, vy = heli_update(ctl_params, ctl_state, pitch, yaw, r_p, r_y)
         if vp != vp or vy != vy:
             status[1] = k
             return
         # Twin.step: clip, apply, disturb, step.
-        vp_c = vp_max if vp > vp_max else (-vp_max if vp < -vp_max else vp)
-        vy_c = vy_max if vy > vy_max else (-vy_max if vy < -vy_max else vy)
+        vp_c = clip(vp, vp_max)
+        vy_c = clip(vy, vy_max)
         status[2] = 1 if (vp_c != vp or vy_c != vy) else 0
         ctrl[0] = vp_c
         ctrl[1] = vy_c

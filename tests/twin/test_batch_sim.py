@@ -24,8 +24,8 @@ PITCH0 = [None, -0.3, 0.1]
 YAW0 = [0.0, 0.2, -0.1]
 
 
-@pytest.fixture(scope="module")
-def setup() -> dict[str, object]:
+@pytest.fixture(scope="module", params=["compiled", "numpy"])
+def setup(request: pytest.FixtureRequest) -> dict[str, object]:
     rigs = [
         load_rig(),
         load_rig(None, B_p=0.6, K_pp=0.19, m_heli=1.45),
@@ -48,8 +48,16 @@ def setup() -> dict[str, object]:
         dist,
         nthread=2,
         record=True,
+        engine=request.param,
     )
-    return {"rigs": rigs, "nominal": nominal, "config": config, "dist": dist, "run": run}
+    return {
+        "rigs": rigs,
+        "nominal": nominal,
+        "config": config,
+        "dist": dist,
+        "run": run,
+        "engine": request.param,
+    }
 
 
 def _scalar(setup: dict[str, object], i: int) -> np.ndarray:
@@ -108,6 +116,7 @@ def test_threads_do_not_change_results(setup: dict[str, object]) -> None:
             PITCH0,
             YAW0,
             nthread=n,
+            engine=setup["engine"],  # type: ignore[arg-type]
         )
         for n in (1, 2, 3, 8)  # 8 threads for 3 simulations: 3 lanes
     ]
@@ -136,6 +145,7 @@ def test_ctrl_c_in_one_lane_stops_every_lane(setup: dict[str, object]) -> None:
             5.0,
             nthread=3,
             progress=progress,
+            engine=setup["engine"],  # type: ignore[arg-type]
         )
     assert threading.active_count() == before  # the other lanes ended, none is left running
 
@@ -166,3 +176,152 @@ def test_bad_inputs_are_user_errors() -> None:
     slow = load_rig(None, control_rate=500.0, timestep=0.002)
     with pytest.raises(UserError, match="timestep or control rate"):
         simulate_batch([rig.model, slow.model], BatchHeliController([config] * 2), 0.0, 0.0, 1.0)
+
+
+VARIANTS = {
+    "yaw locked": (lambda: load_rig(locked_axis="yaw"), 0.2, 0.0, None, 0.0),
+    "pitch locked": (lambda: load_rig(locked_axis="pitch"), 0.0, 0.3, None, 0.0),
+    "substeps, lag, delay, signs": (
+        lambda: load_rig(
+            timestep=2.5e-4, motor_lag=0.01, input_delay=2e-3, pitch_sign=-1, yaw_cpr=1024
+        ),
+        0.1,
+        -0.2,
+        -0.3,
+        0.1,
+    ),
+}
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_rig_variants_give_the_scalar_twins_trajectories(variant: str, engine: str) -> None:
+    """Locked axes, several physics steps per period, motor lag, input delay, a flipped
+    encoder, and a disturbance switching exactly on period boundaries."""
+    make_rig, pitch_ref, yaw_ref, pitch0, yaw0 = VARIANTS[variant]
+    rig = make_rig()
+    config = make_controller(rig.params, PAPER_TABLE_GAINS).config
+    steps = [(0.5, 0.3, -0.1), (1.0, -0.2, 0.15)]
+    times = np.array([t for t, _, _ in steps])
+    values = np.array([[(a, b) for _, a, b in steps]] * 2)
+    run = simulate_batch(
+        [rig.model] * 2,
+        BatchHeliController([config] * 2),
+        pitch_ref,
+        yaw_ref,
+        1.5,
+        [pitch0] * 2,
+        [yaw0] * 2,
+        BatchDisturbance(times, values),
+        nthread=2,
+        record=True,
+        engine=engine,
+    )
+    scenario = Scenario(
+        "v", pitch_ref, yaw_ref, 1.5, pitch0, yaw0, BatchDisturbance(times, values).case(0)
+    )
+    rows = RowBuffer(RUN_EXTRA_COLUMNS)
+    simulate(Twin(rig), make_controller(rig.params, PAPER_TABLE_GAINS), scenario, rows)
+    a = rows.array()
+    tr = run.trajectories
+    assert tr is not None
+    for name, col in (
+        ("pitch", 1),
+        ("yaw", 2),
+        ("v_pitch", 5),
+        ("v_yaw", 6),
+        ("pitch_true", 7),
+        ("yaw_true", 8),
+    ):
+        for i in range(2):
+            np.testing.assert_array_equal(tr[name][i], a[:, col], err_msg=name)
+    assert max(np.ptp(a[:, 7]), np.ptp(a[:, 8])) > 0.1  # the run moved (rad)
+
+
+def test_the_compiled_engine_leaves_no_callback_and_other_twins_alone() -> None:
+    """mjcb_control is global: installed only while a batch steps, and a twin stepped while
+    it is installed runs as without it (its userdata is not a batch's)."""
+    import mujoco
+
+    from twin import batch_control
+
+    rig = load_rig()
+    scenario = Scenario("t", 0.0, YAW_REF, 0.5, None, 0.0, None)
+
+    def serial() -> np.ndarray:
+        rows = RowBuffer(RUN_EXTRA_COLUMNS)
+        simulate(Twin(rig), make_controller(rig.params, PAPER_TABLE_GAINS), scenario, rows)
+        return rows.array()
+
+    plain = serial()
+    with batch_control.installed():
+        assert mujoco.get_mjcb_control() is not None
+        with batch_control.installed():  # nested: shared
+            pass
+        assert mujoco.get_mjcb_control() is not None
+        np.testing.assert_array_equal(serial(), plain)
+    assert mujoco.get_mjcb_control() is None
+    config = make_controller(rig.params, PAPER_TABLE_GAINS).config
+    simulate_batch([rig.model], BatchHeliController([config]), 0.0, YAW_REF, 0.2)
+    assert mujoco.get_mjcb_control() is None
+
+
+def test_another_control_callback_is_a_user_error() -> None:
+    import ctypes
+
+    import mujoco
+
+    rig = load_rig()
+    config = make_controller(rig.params, PAPER_TABLE_GAINS).config
+    other = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(lambda m, d: None)
+    mujoco.set_mjcb_control(other)
+    try:
+        with pytest.raises(UserError, match="another mjcb_control"):
+            simulate_batch([rig.model], BatchHeliController([config]), 0.0, 0.0, 0.2)
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+def test_engines_agree_on_a_perturbed_batch() -> None:
+    """The compiled callback and the numpy loop, on models that differ, give the same doubles."""
+    rigs = [load_rig(None, B_p=0.5 + 0.1 * i, K_yy=0.07 + 0.01 * i) for i in range(5)]
+    config = make_controller(rigs[0].params, PAPER_TABLE_GAINS).config
+    runs = [
+        simulate_batch(
+            [r.model for r in rigs],
+            BatchHeliController([config] * 5),
+            0.0,
+            YAW_REF,
+            1.2,
+            engine=engine,
+            record=True,
+            nthread=2,
+        )
+        for engine in ("compiled", "numpy")
+    ]
+    for key, value in runs[0].trajectories.items():  # type: ignore[union-attr]
+        np.testing.assert_array_equal(value, runs[1].trajectories[key], err_msg=key)  # type: ignore[index]
+    for axis in ("pitch", "yaw"):
+        for k in AXIS_METRICS:
+            np.testing.assert_array_equal(getattr(runs[0], axis)[k], getattr(runs[1], axis)[k])
+
+
+def test_the_userdata_slots_change_no_physics() -> None:
+    """The MJCF's userdata slots (for the compiled engine) leave the twin's doubles alone."""
+    import mujoco
+
+    from twin.rig import Rig, rig_spec
+
+    rig = load_rig()
+    spec = rig_spec(rig.params.as_dict())
+    spec.nuserdata = 0
+    bare = Rig(model=spec.compile(), params=rig.params, source=rig.source, overrides={})
+    assert rig.model.nuserdata == 3 and bare.model.nuserdata == 0
+    logs = []
+    for r in (rig, bare):
+        rows = RowBuffer(RUN_EXTRA_COLUMNS)
+        scenario = Scenario("t", 0.0, YAW_REF, 1.0, None, 0.0, None)
+        simulate(Twin(r), make_controller(r.params, PAPER_TABLE_GAINS), scenario, rows)
+        logs.append(rows.array())
+    np.testing.assert_array_equal(logs[0], logs[1])
+    assert mujoco.mj_stateSize(rig.model, mujoco.mjtState.mjSTATE_USERDATA) == 3
