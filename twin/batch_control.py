@@ -46,6 +46,7 @@ __all__ = [
     "CHANNELS",
     "HEADER",
     "MAGIC",
+    "ROW_DOUBLES",
     "SIM_COLUMNS",
     "USERDATA",
     "control",
@@ -58,7 +59,7 @@ USERDATA = 3
 MAGIC = 7.0368744177664e13 + 0.25  # an unlikely double, exact: marks a batch's simulation
 
 HEADER: tuple[str, ...] = (
-    "sims",  # address of the (nsim, len(SIM_COLUMNS)) float64 table
+    "sims",  # address of the (nsim, ROW_DOUBLES) float64 table, 64-byte aligned
     "block",  # address of the (nsim, block_len, len(CHANNELS)) float64 buffer
     "block_len",  # periods per block
     "nsim",
@@ -84,7 +85,7 @@ SIM_COLUMNS: tuple[str, ...] = (
     "step",  # physics steps since the block started
     "nan",  # 1.0 once the controller's voltages were NaN (then 0 V, as the numpy loop)
 )  # fmt: skip
-"""Columns of the per-simulation table, float64."""
+"""Columns of the per-simulation table, float64 (rows padded to :data:`ROW_DOUBLES`)."""
 
 CHANNELS: tuple[str, ...] = ("pitch", "yaw", "v_pitch", "v_yaw", "pitch_true", "yaw_true")
 """Samples per period in the block buffer: measured angles (rad, at ``t_k``), applied
@@ -97,7 +98,10 @@ _H_DT, _H_DV, _H_DM, _H_SUB = _H["dist_times"], _H["dist_values"], _H["dist_m"],
 _H_QP, _H_QY, _H_VP, _H_VY = _H["qpos_p"], _H["qpos_y"], _H["dof_p"], _H["dof_y"]
 _H_AP, _H_AY, _H_NQ, _H_NV = _H["act_p"], _H["act_y"], _H["nq"], _H["nv"]
 _C_S0, _C_ENC, _C_STEP, _C_NAN = _NP, _NP + _NS, _C["step"], _C["nan"]
-_W = len(SIM_COLUMNS)
+ROW_DOUBLES = -(-len(SIM_COLUMNS) // 8) * 8
+"""Doubles per row of the per-simulation table: :data:`SIM_COLUMNS` padded to whole 64-byte
+cache lines, so that two threads stepping neighbouring simulations never write one line."""
+_W = ROW_DOUBLES
 _NCH = len(CHANNELS)
 
 # mjtState bits (mujoco.mjtState), as compile-time constants.

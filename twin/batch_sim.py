@@ -38,6 +38,7 @@ import itertools
 import math
 import threading
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import mujoco
@@ -667,7 +668,7 @@ def _run_compiled(
     my0 = _encoder(ps, sims.cpr_y, sims.sign_y, zero_y, res_y)
 
     col = {name: i for i, name in enumerate(bc.SIM_COLUMNS)}
-    table = np.zeros((nsim, len(bc.SIM_COLUMNS)))
+    table = _aligned_zeros(nsim, bc.ROW_DOUBLES)
     np_, ns_ = len(PARAMS), len(STATE)
     scalar: dict[int, HeliController] = {}  # one controller per distinct configuration
     for i, config in enumerate(controller.configs):
@@ -687,7 +688,9 @@ def _run_compiled(
     for name, value in encoder.items():
         table[:, col[name]] = value
     block = min(BLOCK_STEPS, n)
-    buf = np.full((nsim, block, len(CHANNELS)), np.nan)
+    # Two block buffers: the metrics of one block are reduced (numpy, another Python thread)
+    # while MuJoCo's threads step the next into the other, so no core waits for them.
+    bufs = [np.full((nsim, block, len(CHANNELS)), np.nan) for _ in range(2)]
     if sims.values is not None and loop.times is not None:
         dist_times = np.ascontiguousarray(loop.times, dtype=np.float64)
         dist_values = np.ascontiguousarray(sims.values, dtype=np.float64)
@@ -700,7 +703,7 @@ def _run_compiled(
 
     header = np.array(
         [
-            table.ctypes.data, buf.ctypes.data, block, nsim,
+            table.ctypes.data, bufs[0].ctypes.data, block, nsim,
             dist_times.ctypes.data, dist_values.ctypes.data, dist_m, loop.substeps,
             adr(qa_p), adr(qa_y), adr(va_p), adr(va_y), act_p, act_y, m0.nq, m0.nv,
         ],
@@ -713,28 +716,48 @@ def _run_compiled(
     metrics = _Metrics(sims, loop)
     rec = _Recorder(nsim, n) if loop.record else None
     step_col, nan_col = col["step"], col["nan"]
-    try:
-        with bc.installed():
-            for k0 in range(0, n, block):
-                count = min(block, n - k0)
-                table[:, step_col] = 0.0
-                b.step(nstep=count * loop.substeps)
-                # A simulation MuJoCo reset (a warning) lost its userdata: it stopped being
-                # controlled, so its samples are not the closed loop's; it counts as failed.
-                done = table[:, step_col] == count * loop.substeps
-                metrics.finite &= done & (table[:, nan_col] == 0.0)
-                part = np.ascontiguousarray(buf[:, :count].transpose(2, 1, 0))  # step-major
-                metrics.feed(k0, part)
-                if rec is not None:
-                    rec.store(k0, part)
-                if progress is not None:
-                    progress((k0 + count) / n)
-    finally:
-        userdata[:, 0] = 0.0  # no stale address survives the run (Batch.get_data, say)
+    block_slot = bc.HEADER.index("block")
+
+    def reduce(k0: int, part: np.ndarray, ok: np.ndarray) -> None:
+        metrics.finite &= ok
+        samples = part.transpose(2, 1, 0)  # step-major views: channels x periods x sims
+        metrics.feed(k0, samples)
+        if rec is not None:
+            rec.store(k0, samples)
+
+    pending: Future[None] | None = None
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="batch-metrics") as pool:
+        try:
+            with bc.installed():
+                for j, k0 in enumerate(range(0, n, block)):
+                    count = min(block, n - k0)
+                    buf = bufs[j % 2]
+                    header[block_slot] = buf.ctypes.data
+                    table[:, step_col] = 0.0
+                    b.step(nstep=count * loop.substeps)
+                    # A simulation MuJoCo reset (a warning) lost its userdata: it stopped
+                    # being controlled, so its samples are not the closed loop's: failed.
+                    ok = (table[:, step_col] == count * loop.substeps) & (table[:, nan_col] == 0)
+                    if pending is not None:
+                        pending.result()  # the other buffer is free again, and errors surface
+                    pending = pool.submit(reduce, k0, buf[:, :count], ok)
+                    if progress is not None:
+                        progress((k0 + count) / n)
+                if pending is not None:
+                    pending.result()
+        finally:
+            userdata[:, 0] = 0.0  # no stale address survives the run (Batch.get_data, say)
     # the tables must outlive every call that read them
-    del header, table, buf, dist_times, dist_values
+    del header, table, bufs, dist_times, dist_values
     warnings = b.warning[:, :, 1].sum(axis=1).astype(int)  # (lastinfo, number)
     return metrics.result(warnings, None if rec is None else rec.trajectories(dt))
+
+
+def _aligned_zeros(rows: int, cols: int) -> np.ndarray:
+    """A C-contiguous float64 ``(rows, cols)`` array of zeros starting on a 64-byte line."""
+    raw = np.zeros(rows * cols + 8)
+    skip = (-raw.ctypes.data % 64) // 8
+    return raw[skip : skip + rows * cols].reshape(rows, cols)
 
 
 class _Metrics:
