@@ -325,3 +325,25 @@ def test_the_userdata_slots_change_no_physics() -> None:
         logs.append(rows.array())
     np.testing.assert_array_equal(logs[0], logs[1])
     assert mujoco.mj_stateSize(rig.model, mujoco.mjtState.mjSTATE_USERDATA) == 3
+
+
+@pytest.mark.parametrize("engine", ["compiled", "numpy"])
+def test_a_simulation_that_blows_up_is_flagged_and_spares_the_others(engine: str) -> None:
+    """A torque of 1e300 N m makes MuJoCo reset simulation 1 (a warning); the others run as
+    in a clean batch. The compiled engine also marks it failed: the reset zeroed its userdata
+    slots, so its controller stopped (twin/batch_control.py)."""
+    rig = load_rig()
+    config = make_controller(rig.params, PAPER_TABLE_GAINS).config
+    values = np.zeros((3, 1, 2))
+    values[1, 0, 0] = 1e300
+    args = ([rig.model] * 3, BatchHeliController([config] * 3), 0.0, YAW_REF, 1.2)
+    bad = simulate_batch(
+        *args, disturbance=BatchDisturbance(np.array([0.3]), values), engine=engine, nthread=2
+    )
+    clean = simulate_batch(*args, engine=engine, nthread=2)
+    assert bad.warnings.tolist()[0] == 0 and bad.warnings[1] > 0 and bad.warnings[2] == 0
+    for i in (0, 2):
+        for k in AXIS_METRICS:
+            assert bad.pitch[k][i] == clean.pitch[k][i] and bad.yaw[k][i] == clean.yaw[k][i], k
+    if engine == "compiled":
+        assert bad.finite.tolist() == [True, False, True]
