@@ -328,10 +328,13 @@ def test_the_userdata_slots_change_no_physics() -> None:
 
 
 @pytest.mark.parametrize("engine", ["compiled", "numpy"])
-def test_a_simulation_that_blows_up_is_flagged_and_spares_the_others(engine: str) -> None:
+def test_a_simulation_that_blows_up_is_flagged_and_spares_the_others(
+    engine: str, tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A torque of 1e300 N m makes MuJoCo reset simulation 1 (a warning); the others run as
     in a clean batch. The compiled engine also marks it failed: the reset zeroed its userdata
     slots, so its controller stopped (twin/batch_control.py)."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT here
     rig = load_rig()
     config = make_controller(rig.params, PAPER_TABLE_GAINS).config
     values = np.zeros((3, 1, 2))
