@@ -22,7 +22,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["PARAMS", "STATE", "heli_update"]
+__all__ = ["PARAMS", "STATE", "clamp", "heli_update"]
 
 PARAMS: tuple[str, ...] = (
     "k1", "k2", "k3", "k4", "k5", "k6",  # torque gains, SI
@@ -99,6 +99,12 @@ _S_SAT_Y = STATE.index("sat_y")
 
 
 @numba.njit(cache=True, nogil=True)
+def clamp(v: float, limit: float) -> float:
+    """``v`` within ``+-limit`` (NaN stays NaN): the controller's and the twin's voltage limit."""
+    return limit if v > limit else (-limit if v < -limit else v)
+
+
+@numba.njit(cache=True, nogil=True)
 def heli_update(
     p: np.ndarray, s: np.ndarray, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
 ) -> tuple[float, float]:  # pragma: no cover - compiled; run through its Python callers
@@ -148,24 +154,10 @@ def heli_update(
     # 4. Decoupling V = K^-1 T and saturation.
     v_p = p[_P_KINV_PP] * t_p + p[_P_KINV_PY] * t_y
     v_y = p[_P_KINV_YP] * t_p + p[_P_KINV_YY] * t_y
-    vmax = p[_P_VMAX_P]
-    sat_p = True
-    if v_p > vmax:
-        vs_p = vmax
-    elif v_p < -vmax:
-        vs_p = -vmax
-    else:
-        vs_p = v_p
-        sat_p = False
-    vmax = p[_P_VMAX_Y]
-    sat_y = True
-    if v_y > vmax:
-        vs_y = vmax
-    elif v_y < -vmax:
-        vs_y = -vmax
-    else:
-        vs_y = v_y
-        sat_y = False
+    vs_p = clamp(v_p, p[_P_VMAX_P])
+    vs_y = clamp(v_y, p[_P_VMAX_Y])
+    sat_p = v_p > p[_P_VMAX_P] or v_p < -p[_P_VMAX_P]
+    sat_y = v_y > p[_P_VMAX_Y] or v_y < -p[_P_VMAX_Y]
     # 5. Back-calculation anti-windup on the torques of the applied voltages.
     dt = p[_P_DT]
     if sat_p or sat_y:

@@ -31,15 +31,14 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-import llvmlite.binding as llvm
 import llvmlite.ir as ir
 import mujoco
 import numba
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from controllers.heli_kernel import PARAMS, STATE, heli_update
-from twin.closed_loop import _torques, clip, encoder_angle, library_path
+from controllers.heli_kernel import PARAMS, STATE, clamp, heli_update
+from twin.closed_loop import _torques, encoder_angle, export_symbols
 from twin.errors import UserError
 
 __all__ = [
@@ -114,13 +113,7 @@ _READ = _TIME | _QPOS | _CTRL | _USER
 _SCRATCH = 16  # doubles of stack scratch: time, qpos, ctrl and userdata of this rig (8)
 
 
-def _export_symbols() -> None:
-    lib = ctypes.CDLL(str(library_path()))
-    for name in ("mj_getState", "mj_setState", "mj_stateSize"):
-        llvm.add_symbol(name, ctypes.cast(getattr(lib, name), ctypes.c_void_p).value)
-
-
-_export_symbols()
+export_symbols("mj_getState", "mj_setState", "mj_stateSize")
 
 _VOID_P = ir.IntType(8).as_pointer()
 _F64_P = ir.DoubleType().as_pointer()
@@ -238,8 +231,8 @@ def control(m, d):  # pragma: no cover - compiled; tests/twin/test_batch_sim.py 
         vp = 0.0
         vy = 0.0
     # Twin.step: clip, apply, disturb.
-    vp_c = clip(vp, vp_max)
-    vy_c = clip(vy, vy_max)
+    vp_c = clamp(vp, vp_max)
+    vy_c = clamp(vy, vy_max)
     nq = int(head[_H_NQ])
     ctrl = _offset(buf, 1 + nq)  # the ctrl segment of the read, written back as it is
     ctrl[int(head[_H_AP])] = vp_c

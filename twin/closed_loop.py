@@ -32,7 +32,7 @@ from numba.core import cgutils, types
 from numba.extending import intrinsic
 
 from controllers import HeliController
-from controllers.heli_kernel import STATE, heli_update
+from controllers.heli_kernel import STATE, clamp, heli_update
 from twin.calibration import _EDGE_TOL
 from twin.disturbance import PiecewiseConstant
 from twin.sim import Twin
@@ -41,8 +41,8 @@ __all__ = [
     "ROW_WIDTH",
     "STATUS",
     "CompiledLoop",
-    "clip",
     "encoder_angle",
+    "export_symbols",
     "library_path",
     "run_periods",
 ]
@@ -71,18 +71,18 @@ def library_path() -> Path:
     raise ImportError(f"MuJoCo's shared library is not in {folder}")
 
 
-def _export_symbols() -> None:
-    """Tell numba's JIT linker where ``mj_step`` and ``mj_getState`` are in this process.
+def export_symbols(*names: str) -> None:
+    """Tell numba's JIT linker where MuJoCo's C functions ``names`` are in this process.
 
     ``ctypes.CDLL`` of the path the bindings loaded returns the library already mapped, so
     the addresses are those of the functions the bindings call.
     """
     lib = ctypes.CDLL(str(library_path()))
-    for name in ("mj_step", "mj_getState"):
+    for name in names:
         llvm.add_symbol(name, ctypes.cast(getattr(lib, name), ctypes.c_void_p).value)
 
 
-_export_symbols()
+export_symbols("mj_step", "mj_getState")
 
 _VOID_P = ir.IntType(8).as_pointer()
 
@@ -134,12 +134,6 @@ def _torques(times: np.ndarray, values: np.ndarray, t: float) -> tuple[float, fl
 def encoder_angle(angle: float, sign: float, cpr: float, zero: float, resolution: float) -> float:
     """What :meth:`twin.sim.Twin.sense` reads for ``angle`` (rad): whole counts from ``zero``."""
     return zero + sign * math.floor(sign * (angle - zero) * cpr / _TWO_PI + _EDGE_TOL) * resolution
-
-
-@numba.njit(cache=True, nogil=True)
-def clip(v: float, v_max: float) -> float:
-    """``v`` within ``+-v_max``, as :meth:`twin.sim.Twin.step` clips it."""
-    return v_max if v > v_max else (-v_max if v < -v_max else v)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -223,8 +217,8 @@ def run_periods(
             status[1] = k
             return
         # Twin.step: clip, apply, disturb, step.
-        vp_c = clip(vp, vp_max)
-        vy_c = clip(vy, vy_max)
+        vp_c = clamp(vp, vp_max)
+        vy_c = clamp(vy, vy_max)
         status[2] = 1 if (vp_c != vp or vy_c != vy) else 0
         ctrl[0] = vp_c
         ctrl[1] = vy_c
