@@ -523,6 +523,55 @@ class _Stopped(Exception):
     """Another lane failed or was interrupted."""
 
 
+class _Encoders:
+    """The encoders' reading of ``nsim`` true angles, as :meth:`twin.sim.Twin.sense`'s."""
+
+    def __init__(self, sims: _Sims) -> None:
+        self.sims = sims
+        self.zero_y = np.zeros(len(sims.models))
+        self.res_p = 2.0 * math.pi / sims.cpr_p  # rad per count
+        self.res_y = 2.0 * math.pi / sims.cpr_y
+
+    def read(self, th: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Measured pitch and yaw (rad) for true ``th``, ``ps`` (rad; overwritten)."""
+        s = self.sims
+        return (
+            _encoder(th, s.cpr_p, s.sign_p, s.pitch_min, self.res_p),
+            _encoder(ps, s.cpr_y, s.sign_y, self.zero_y, self.res_y),
+        )
+
+
+class _Start:
+    """A ``Batch`` of ``sims`` on ``nthread`` threads at their initial poses, as
+    ``Twin.reset`` leaves a twin (``mj_forward`` done), and where its axes are."""
+
+    def __init__(self, sims: _Sims, nthread: int) -> None:
+        m0 = sims.models[0]
+        qa_p, qa_y = _address(m0, "pitch", "jnt_qposadr"), _address(m0, "yaw", "jnt_qposadr")
+        va_p, va_y = _address(m0, "pitch", "jnt_dofadr"), _address(m0, "yaw", "jnt_dofadr")
+        act_p, act_y = m0.actuator("pitch_motor").id, m0.actuator("yaw_motor").id
+        self.layout = (qa_p, qa_y, va_p, va_y, act_p, act_y)
+        """qpos addresses of pitch and yaw, their dof addresses (None: locked), actuator ids."""
+        b = self.batch = mjbatch.Batch(m0, len(sims.models), nthread)
+        b.set_models(sims.models)
+        b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
+        self.qpos = b.bind("qpos")
+        if qa_p is not None:
+            self.qpos[:, qa_p] = sims.start_p
+        if qa_y is not None:
+            self.qpos[:, qa_y] = sims.start_y
+        b.forward()
+        self.encoders = _Encoders(sims)
+
+    def true_angles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Pitch and yaw now (rad, copies; 0 for a locked axis)."""
+        qa_p, qa_y = self.layout[0], self.layout[1]
+        nsim = self.qpos.shape[0]
+        th = self.qpos[:, qa_p].copy() if qa_p is not None else np.zeros(nsim)
+        ps = self.qpos[:, qa_y].copy() if qa_y is not None else np.zeros(nsim)
+        return th, ps
+
+
 def _run_lane(
     sims: _Sims,
     controller: BatchHeliController,
@@ -531,45 +580,16 @@ def _run_lane(
     stop: threading.Event,
 ) -> BatchRun:
     """The closed loops of ``sims`` on one ``Batch`` (one thread): see :func:`simulate_batch`."""
-    models = sims.models
-    nsim = len(models)
-    n, dt, pitch_ref, yaw_ref = loop.n, loop.dt, loop.pitch_ref, loop.yaw_ref
-    pitch_min = sims.pitch_min
+    nsim = len(sims.models)
+    n, pitch_ref, yaw_ref = loop.n, loop.pitch_ref, loop.yaw_ref
     vmax_p, vmax_y = sims.vmax_p, sims.vmax_y
-    cpr_p, cpr_y, sign_p, sign_y = sims.cpr_p, sims.cpr_y, sims.sign_p, sims.sign_y
-    start_p, start_y = sims.start_p, sims.start_y
-    zero_y = np.zeros(nsim)
-    res_p, res_y = 2.0 * math.pi / cpr_p, 2.0 * math.pi / cpr_y  # rad per count
     disturbance = None
     if sims.values is not None and loop.times is not None:
         disturbance = BatchDisturbance(loop.times, sims.values)
-
-    m0 = models[0]
-    qa_p, qa_y = _address(m0, "pitch", "jnt_qposadr"), _address(m0, "yaw", "jnt_qposadr")
-    va_p, va_y = _address(m0, "pitch", "jnt_dofadr"), _address(m0, "yaw", "jnt_dofadr")
-    act_p, act_y = m0.actuator("pitch_motor").id, m0.actuator("yaw_motor").id
-    b = mjbatch.Batch(m0, nsim, 1)
-    b.set_models(models)
-    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
-    qpos, ctrl = b.bind("qpos"), b.bind("ctrl")
-    qfrc, sim_time = b.bind("qfrc_applied"), b.bind("time")
-    if qa_p is not None:
-        qpos[:, qa_p] = start_p
-    if qa_y is not None:
-        qpos[:, qa_y] = start_y
-    b.forward()  # as Twin.reset: mj_forward at the initial pose
-
-    def true_angles() -> tuple[np.ndarray, np.ndarray]:
-        th = qpos[:, qa_p].copy() if qa_p is not None else np.zeros(nsim)
-        ps = qpos[:, qa_y].copy() if qa_y is not None else np.zeros(nsim)
-        return th, ps
-
-    def measured(th: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return (
-            _encoder(th, cpr_p, sign_p, pitch_min, res_p),
-            _encoder(ps, cpr_y, sign_y, zero_y, res_y),
-        )
-
+    start = _Start(sims, 1)
+    b, measured, true_angles = start.batch, start.encoders.read, start.true_angles
+    _, _, va_p, va_y, act_p, act_y = start.layout
+    ctrl, qfrc, sim_time = b.bind("ctrl"), b.bind("qfrc_applied"), b.bind("time")
     th, ps = true_angles()
     controller.reset(*measured(th, ps))
     metrics = _Metrics(sims, loop)
@@ -623,7 +643,7 @@ def _run_lane(
         if progress is not None and k % every == 0:
             progress(k / n)
     warnings = b.warning[:, :, 1].sum(axis=1).astype(int)  # (lastinfo, number)
-    return metrics.result(warnings, None if rec is None else rec.trajectories(dt))
+    return metrics.result(warnings, None if rec is None else rec.trajectories(loop.dt))
 
 
 def _run_compiled(
@@ -644,28 +664,13 @@ def _run_compiled(
     from controllers.heli_kernel import PARAMS, STATE
 
     bc = batch_control
-    models = sims.models
-    nsim = len(models)
-    n, dt = loop.n, loop.dt
-    m0 = models[0]
-    qa_p, qa_y = _address(m0, "pitch", "jnt_qposadr"), _address(m0, "yaw", "jnt_qposadr")
-    va_p, va_y = _address(m0, "pitch", "jnt_dofadr"), _address(m0, "yaw", "jnt_dofadr")
-    act_p, act_y = m0.actuator("pitch_motor").id, m0.actuator("yaw_motor").id
-    b = mjbatch.Batch(m0, nsim, max(1, min(nthread, nsim)))
-    b.set_models(models)
-    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE.value)
-    qpos, userdata = b.bind("qpos"), b.bind("userdata")
-    if qa_p is not None:
-        qpos[:, qa_p] = sims.start_p
-    if qa_y is not None:
-        qpos[:, qa_y] = sims.start_y
-    b.forward()  # as Twin.reset: mj_forward at the initial pose (userdata 0: no control)
-    th = qpos[:, qa_p].copy() if qa_p is not None else np.zeros(nsim)
-    ps = qpos[:, qa_y].copy() if qa_y is not None else np.zeros(nsim)
-    res_p, res_y = 2.0 * math.pi / sims.cpr_p, 2.0 * math.pi / sims.cpr_y
-    zero_y = np.zeros(nsim)
-    mp0 = _encoder(th, sims.cpr_p, sims.sign_p, sims.pitch_min, res_p)
-    my0 = _encoder(ps, sims.cpr_y, sims.sign_y, zero_y, res_y)
+    nsim = len(sims.models)
+    n = loop.n
+    start = _Start(sims, max(1, min(nthread, nsim)))  # userdata 0 so far: no control yet
+    b, enc = start.batch, start.encoders
+    qa_p, qa_y, va_p, va_y, act_p, act_y = start.layout
+    userdata = b.bind("userdata")
+    mp0, my0 = enc.read(*start.true_angles())
 
     col = {name: i for i, name in enumerate(bc.SIM_COLUMNS)}
     table = _aligned_zeros(nsim, bc.ROW_DOUBLES)
@@ -680,8 +685,8 @@ def _run_compiled(
         table[i, :np_] = p
         table[i, np_ : np_ + ns_] = s_
     encoder: dict[str, np.ndarray | float] = {
-        "sign_p": sims.sign_p, "cpr_p": sims.cpr_p, "zero_p": sims.pitch_min, "res_p": res_p,
-        "sign_y": sims.sign_y, "cpr_y": sims.cpr_y, "zero_y": zero_y, "res_y": res_y,
+        "sign_p": sims.sign_p, "cpr_p": sims.cpr_p, "zero_p": sims.pitch_min, "res_p": enc.res_p,
+        "sign_y": sims.sign_y, "cpr_y": sims.cpr_y, "zero_y": enc.zero_y, "res_y": enc.res_y,
         "vmax_p": sims.vmax_p, "vmax_y": sims.vmax_y,
         "ref_p": loop.pitch_ref, "ref_y": loop.yaw_ref,
     }  # fmt: skip
@@ -694,9 +699,9 @@ def _run_compiled(
     if sims.values is not None and loop.times is not None:
         dist_times = np.ascontiguousarray(loop.times, dtype=np.float64)
         dist_values = np.ascontiguousarray(sims.values, dtype=np.float64)
+        dist_m = dist_times.size
     else:
-        dist_times, dist_values = np.zeros(1), np.zeros((nsim, 1, 2))
-    dist_m = 0 if sims.values is None or loop.times is None else dist_times.size
+        dist_times, dist_values, dist_m = np.zeros(1), np.zeros((nsim, 1, 2)), 0
 
     def adr(a: int | None) -> float:
         return -1.0 if a is None else float(a)
@@ -705,7 +710,7 @@ def _run_compiled(
         [
             table.ctypes.data, bufs[0].ctypes.data, block, nsim,
             dist_times.ctypes.data, dist_values.ctypes.data, dist_m, loop.substeps,
-            adr(qa_p), adr(qa_y), adr(va_p), adr(va_y), act_p, act_y, m0.nq, m0.nv,
+            adr(qa_p), adr(qa_y), adr(va_p), adr(va_y), act_p, act_y, b.model.nq, b.model.nv,
         ],
         dtype=np.float64,
     )  # fmt: skip
@@ -750,7 +755,7 @@ def _run_compiled(
     # the tables must outlive every call that read them
     del header, table, bufs, dist_times, dist_values
     warnings = b.warning[:, :, 1].sum(axis=1).astype(int)  # (lastinfo, number)
-    return metrics.result(warnings, None if rec is None else rec.trajectories(dt))
+    return metrics.result(warnings, None if rec is None else rec.trajectories(loop.dt))
 
 
 def _aligned_zeros(rows: int, cols: int) -> np.ndarray:

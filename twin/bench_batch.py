@@ -1,7 +1,7 @@
 """Benchmarks of the batch loop and of Dask, as JSON-ready dicts like :mod:`twin.bench`'s.
 
 ``bench_batch``: cost per simulated control step of :func:`twin.batch_sim.simulate_batch`
-(``mujoco.batch`` + the numpy controller) against the serial closed loop
+(``mujoco.batch`` with the compiled controller inside its steps) against the serial closed loop
 (:func:`twin.experiments.simulate`, no log), and the speed-up from 1 to 2 threads.
 ``bench_dask``: a study on a Dask ``LocalCluster`` against the same study run locally.
 Timings are medians of ``repeats`` runs; on a shared 2-core machine they vary by tens of
@@ -23,7 +23,7 @@ from controllers.batch import BatchHeliController
 from twin.bench import median_time as _median_time
 from twin.rig import Rig
 
-__all__ = ["bench_batch", "bench_dask", "physics_step_cost"]
+__all__ = ["bench_batch", "bench_dask", "physics_floor"]
 
 BATCH_SIMS = 1024  # simulations in the benchmark's batch: a Monte Carlo chunk of a size that
 # amortises numpy's per-call cost (at 128 the serial controller is 25 % of a step)
@@ -80,14 +80,14 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
         serial closed loop without log, :mod:`twin.closed_loop`), ``ratio`` (target <= 0.5),
         ``serial_python_us`` and ``ratio_vs_python_serial`` (the same serial loop stepped
         from Python, ``simulate(..., compiled=False)``), ``physics_only_us`` and
-        ``physics_only_ratio`` (``Batch.step`` alone with 2 threads,
-        :func:`physics_step_cost`: the lowest ratio any batched loop can reach here),
-        ``threads_1_us``, ``threads_2_us``, ``thread_speedup`` (target >= 1.7; the median
-        over rounds that time 1 and then 2 threads, :func:`twin.bench.paired_ratios`),
+        ``physics_only_ratio`` (MuJoCo alone with 2 threads, :func:`physics_floor`: the
+        lowest ratio any batched loop can reach here), ``threads_1_us``, ``threads_2_us``,
+        ``thread_speedup`` (target >= 1.7). Every figure is timed in each of ``repeats``
+        rounds, and each ratio is the median over rounds of the round's ratio. Also
         ``raw_mj_step_us`` (MuJoCo's own loop, :func:`twin.bench.raw_step_cost`),
-        ``two_process_ceiling``
-        (:func:`parallel_ceiling` before and after, median: the machine's own bound on any
-        2-way speedup) and ``thread_efficiency`` (the speedup over that ceiling).
+        ``two_process_ceiling`` (:func:`parallel_ceiling` before and after, median: the
+        machine's own bound on any 2-way speedup) and ``thread_efficiency`` (the speedup
+        over that ceiling).
     """
     from twin.batch_sim import simulate_batch
     from twin.bench import excitation, raw_step_cost
@@ -118,7 +118,7 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
 
         return run
 
-    floor = physics_step_cost(rig, BATCH_SIMS, 2, duration, 1, prepared=True)
+    floor = physics_floor(rig, BATCH_SIMS, 2, duration)
     # Round by round, every figure a moment apart, so that a slow spell of the machine slows
     # the two sides of a ratio together (run times here drift by 2x within a session).
     ceiling_before = parallel_ceiling()
@@ -161,16 +161,14 @@ def bench_batch(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
     }
 
 
-def physics_step_cost(
-    rig: Rig, nsim: int, nthread: int, duration: float, repeats: int, prepared: bool = False
-) -> Any:
-    """Seconds per simulation per period of MuJoCo alone on the paper's experiment.
+def physics_floor(rig: Rig, nsim: int, nthread: int, duration: float) -> Callable[[], float]:
+    """A call timing MuJoCo alone on the paper's experiment: s per simulation per period.
 
     Every simulation starts from the paper's initial pose and is driven, open loop, by the
     voltages a closed-loop run of the paper's experiment applied (so the same trajectory,
     contacts with the stop included), in one ``Batch.rollout`` on ``nthread`` threads: no
     controller, no Python between the steps. No batched closed loop of the same experiment
-    can cost less on this machine. With ``prepared``, returns a call that times one run.
+    can cost less on this machine. Each call of the result times one run.
     """
     import mujoco
     from mujoco import batch as mjbatch
@@ -209,9 +207,7 @@ def physics_step_cost(
     def timed() -> float:
         return _median_time(run, 1) / (len(voltages) * nsim)
 
-    if prepared:
-        return timed
-    return _median_time(run, repeats) / (len(voltages) * nsim)
+    return timed
 
 
 def bench_dask(
