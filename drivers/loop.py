@@ -37,7 +37,8 @@ from drivers.pacing import Pacer, Pacing
 from drivers.realtime import RealtimeSection
 from drivers.samples import Sample, describe_faults
 from twin.logs import LogWriter
-from twin.loops.period import command
+from twin.loops.period import command, schedule_table
+from twin.schedule import EXC_COLUMNS, Schedule
 
 __all__ = [
     "EXTRA_COLUMNS",
@@ -113,21 +114,32 @@ def _percentiles_ms(values: np.ndarray) -> dict[str, float]:
 
 
 class _Tick:
-    """The loop's per-tick body: the law and the rig's voltage clip.
+    """The loop's per-tick body: the law, an identification schedule and the voltage clip.
 
     For a :class:`controllers.law.Law` it is the twin's own compiled
     :func:`twin.loops.period.command` on the law's arrays (loaded here, before the rig is
-    connected: its first call takes most of a second); any other controller is stepped
-    through its ``update`` and clipped by the same rule.
+    connected: its first call takes most of a second), with the schedule's row at the tick's
+    index (ticks are counted, one per rig tick, caught-up ones included, as the twin counts
+    periods); any other controller is stepped through its ``update`` and clipped by the same
+    rule, and takes no schedule. :attr:`last` holds the set-points (rad) and voltage offsets
+    (V) of the last tick, for the log.
     """
 
-    def __init__(self, controller: Controller, vmax: tuple[float, float]) -> None:
+    def __init__(
+        self, controller: Controller, vmax: tuple[float, float], schedule: Schedule | None = None
+    ) -> None:
         self.controller = controller
         self.vmax = vmax
         self.law = controller.kernel_arrays if isinstance(controller, Law) else None
+        if schedule is not None and self.law is None:
+            raise ValueError("an identification schedule needs a compiled law")
+        self.sched = schedule_table(schedule)
+        self.scheduled = schedule is not None  # the log has EXC_COLUMNS
+        self.k = 0
+        self.last = (0.0, 0.0, 0.0, 0.0)
         if self.law is not None:
             p, s = self.law
-            command(p, s.copy(), 0.0, 0.0, 0.0, 0.0, *vmax)
+            command(p, s.copy(), 0.0, 0.0, 0.0, 0.0, *vmax, self.sched, 0)
 
     def __call__(
         self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
@@ -135,7 +147,11 @@ class _Tick:
         """Voltages (V, within the rig's limits) for one rig tick; angles in rad."""
         if self.law is not None:
             p, s = self.law
-            return command(p, s, pitch, yaw, pitch_ref, yaw_ref, *self.vmax)[2:]
+            out = command(p, s, pitch, yaw, pitch_ref, yaw_ref, *self.vmax, self.sched, self.k)
+            self.k += 1
+            self.last = out[4:]
+            return out[2], out[3]
+        self.last = (pitch_ref, yaw_ref, 0.0, 0.0)
         vp, vy = self.controller.update(pitch, yaw, pitch_ref, yaw_ref)
         return clamp(vp, self.vmax[0]), clamp(vy, self.vmax[1])
 
@@ -203,6 +219,7 @@ def run_loop(
     stale_after_s: float = STALE_AFTER_S,
     period_s: float | None = None,
     realtime: bool = True,
+    schedule: Schedule | None = None,
 ) -> LoopResult:
     """Run ``controller`` on ``rig`` for ``duration`` seconds, logging every period.
 
@@ -234,6 +251,10 @@ def run_loop(
         (:mod:`drivers.realtime`); what it obtained is the sidecar's ``timing.realtime``.
     period_s
         Control period (s); the rig's (1 / control_rate) if None.
+    schedule
+        An identification experiment's schedule (:mod:`twin.schedule`), applied per rig tick
+        by :class:`_Tick`; the log then holds the set-points it gave and, after the
+        standard columns, its voltage offsets (:data:`twin.schedule.EXC_COLUMNS`).
 
     Returns
     -------
@@ -251,13 +272,14 @@ def run_loop(
         raise ValueError(f"duration must be a positive number of seconds, got {duration}")
     period = period_s if period_s is not None else rig.params.control_period
     limits = soft_limits if soft_limits is not None else default_soft_limits(rig)
-    tick = _Tick(controller, (rig.params.v_pitch_max, rig.params.v_yaw_max))
+    tick = _Tick(controller, (rig.params.v_pitch_max, rig.params.v_yaw_max), schedule)
     timing = _Timing(int(duration / period * 1.5) + 1000, period, stale_after_s)
     meta = {**rig.metadata(), "pacing": pacing, "period_s": period, "soft_limits_rad": list(limits)}
     meta.update(stale_after_s=stale_after_s, **(metadata or {}))
     # The sink process formats the log on the other core: a block written in the loop would
     # stall a 1 kHz loop for milliseconds (twin/logs/sink.py).
-    writer = LogWriter(log_path, EXTRA_COLUMNS, meta, background=True)
+    columns = (*EXTRA_COLUMNS, *EXC_COLUMNS) if schedule is not None else EXTRA_COLUMNS
+    writer = LogWriter(log_path, columns, meta, background=True)
     run = _Run(rig, tick, reference, duration, limits, Pacer(rig, pacing, period, stale_after_s))
     fault, cause, summary, errors, status = _execute(run, writer, timing, realtime)
     if fault is not None:
@@ -366,6 +388,7 @@ class _Run:
         sample = prev = first
         last_start = host0
         n_max = timing.periods.size
+        scheduled = tick.scheduled
         while True:
             n = self.n
             sample = pacer.next(n, sample, timing.counters)
@@ -390,10 +413,10 @@ class _Run:
             timing.compute[n] = done - start
             if done - start > timing.period:
                 timing.counters["overruns"] += 1
-            writer.append(
-                (t, pitch, yaw, pitch_ref, yaw_ref, vp, vy, sample.timestamp, start - host0,
-                 sample.sequence, sample.status, sample.faults)
-            )  # fmt: skip
+            pitch_ref, yaw_ref, e_p, e_y = tick.last
+            row = (t, pitch, yaw, pitch_ref, yaw_ref, vp, vy, sample.timestamp, start - host0,
+                   sample.sequence, sample.status, sample.faults)  # fmt: skip
+            writer.append(row + (e_p, e_y) if scheduled else row)
             self.n = n + 1
             if self.n >= n_max:
                 raise DeviceFault(

@@ -18,7 +18,7 @@ import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from controllers import PAPER_TABLE_GAINS, AxisSpec, HeliGains, helicopter_gains
 from controllers.law import Law
@@ -30,6 +30,7 @@ from twin.loops.period import RUN_EXTRA_COLUMNS
 from twin.metrics import axis_metrics
 from twin.rig import Rig, RigParams, load_rig
 from twin.scenario import Scenario
+from twin.schedule import Schedule
 from twin.sim import Twin
 
 OnProgress = Callable[[float], None] | None  # called with the fraction done
@@ -47,11 +48,23 @@ __all__ = [
 ]
 
 
-Loop = Callable[
-    [Twin, Law, float, float, int, PiecewiseConstant | None, PackedRows | None, OnProgress], None
-]
-"""A way to run ``n`` periods of a reset twin and law: :func:`twin.loops.single.simulate`, or
-the reference :func:`twin.loops.reference.simulate_stepwise` (the same parameters)."""
+class Loop(Protocol):
+    """A way to run ``n`` periods of a reset twin and law: :func:`twin.loops.single.simulate`,
+    or the reference :func:`twin.loops.reference.simulate_stepwise` (the same parameters)."""
+
+    def __call__(
+        self,
+        twin: Twin,
+        law: Law,
+        pitch_ref: float,
+        yaw_ref: float,
+        n: int,
+        disturbance: PiecewiseConstant | None,
+        log: PackedRows | None,
+        progress: OnProgress = None,
+        schedule: Schedule | None = None,
+    ) -> None:
+        """Run the periods (see :func:`twin.loops.single.simulate`)."""
 
 
 def design_gains(params: RigParams, pitch: AxisSpec, yaw: AxisSpec | None = None) -> HeliGains:
@@ -106,7 +119,7 @@ def simulate(
     n = round(scenario.duration / twin.dt)
     loop(
         twin, controller, scenario.pitch_ref, scenario.yaw_ref, n, scenario.disturbance, log,
-        progress,
+        progress, scenario.schedule,
     )  # fmt: skip
 
 

@@ -1,4 +1,4 @@
-"""What an experiment does: initial pose, set-points, duration and disturbance.
+"""What an experiment does: initial pose, set-points, duration, disturbance and schedule.
 
 A :class:`Scenario` is plain data (angles in rad, times in s, torques in N m); the twin's runs
 (:mod:`twin.experiments`), the batch and the rig loop all take one.
@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 from twin.disturbance import PiecewiseConstant
+from twin.schedule import Schedule
 
 __all__ = [
     "Scenario",
@@ -32,11 +33,16 @@ class Scenario:
     pitch0: float | None = None  # None: the rest pose on the lower stop
     yaw0: float = 0.0
     disturbance: PiecewiseConstant | None = None
+    schedule: Schedule | None = None  # an identification experiment's (twin.schedule)
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready description for the sidecar."""
         out = asdict(self)
         out["disturbance"] = self.disturbance.as_dict() if self.disturbance else None
+        if self.schedule is not None:
+            out["schedule"] = self.schedule.describe()
+        else:
+            del out["schedule"]
         return out
 
 

@@ -32,9 +32,10 @@ from twin.calibration import quantized_angle
 from twin.disturbance import PiecewiseConstant
 from twin.errors import UserError
 from twin.loops import callback
-from twin.loops.period import ROW_COLUMNS, ROW_WIDTH, Table, make_layout
+from twin.loops.period import ROW_COLUMNS, ROW_WIDTH, Table, make_layout, schedule_table
 from twin.metrics import AXIS_METRICS, StepAccumulator
 from twin.rig import RigParams
+from twin.schedule import Schedule
 from twin.sim import axis_addresses
 
 __all__ = ["AXIS_METRICS", "BLOCK_STEPS", "STOP_MARGIN_RAD", "BatchRun", "simulate_batch"]
@@ -105,6 +106,7 @@ def simulate_batch(
     record: bool = False,
     steady_window: float = 5.0,
     progress: Callable[[float], None] | None = None,
+    schedule: Schedule | None = None,
 ) -> BatchRun:
     """Run ``len(models)`` closed loops for ``duration`` s on one :class:`mujoco.batch.Batch`.
 
@@ -135,6 +137,8 @@ def simulate_batch(
         Seconds at the end for the steady-state metrics, s.
     progress : callable, optional
         Called with the fraction done.
+    schedule : twin.schedule.Schedule, optional
+        One identification schedule for every simulation (voltage and set-point offsets).
 
     Returns
     -------
@@ -149,8 +153,9 @@ def simulate_batch(
     models = list(models)
     sims = _validate(models, laws, duration, pitch0, yaw0, disturbances, nthread)
     table = Table.stack(list(disturbances) if disturbances is not None else [None] * len(models))
+    tables = (table, schedule_table(schedule))
     return _run(
-        sims, list(laws), table, pitch_ref, yaw_ref, nthread, record, steady_window, progress
+        sims, list(laws), tables, pitch_ref, yaw_ref, nthread, record, steady_window, progress
     )
 
 
@@ -249,8 +254,9 @@ class _Tables:
     """
 
     def __init__(
-        self, sims: _Sims, laws: list[Law], table: Table, refs: tuple[float, float]
+        self, sims: _Sims, laws: list[Law], tables: tuple[Table, Table], refs: tuple[float, float]
     ) -> None:
+        table, sched = tables
         nsim = len(sims.models)
         lays = np.concatenate(
             [make_layout(m, p, *refs) for m, p in zip(sims.models, sims.params, strict=True)]
@@ -279,6 +285,11 @@ class _Tables:
             self.values = np.ascontiguousarray(table.values, dtype=np.float64)
         else:
             self.times, self.values = np.zeros(1), np.zeros((nsim, 1, 2))
+        # the schedule, shared; a dummy row for none (sched_m = 0 reads none of it)
+        self.s_times = np.ascontiguousarray(sched.times if sched.times.size else np.zeros(1))
+        self.s_values = np.ascontiguousarray(
+            sched.values if sched.times.size else np.zeros((1, sched.values.shape[1]))
+        )
         m0 = sims.models[0]
         header = {
             "sims": self.sims.ctypes.data, "width": width, "p_len": p_len, "s_len": s_len,
@@ -286,6 +297,8 @@ class _Tables:
             "block_len": self.block, "k0": 0, "nsim": nsim,
             "dist_times": self.times.ctypes.data, "dist_values": self.values.ctypes.data,
             "dist_m": table.times.size, "nq": m0.nq, "nv": m0.nv,
+            "sched_times": self.s_times.ctypes.data, "sched_values": self.s_values.ctypes.data,
+            "sched_m": sched.times.size,
         }  # fmt: skip
         self.header = np.array([header[name] for name in callback.HEADER], dtype=np.float64)
 
@@ -308,7 +321,7 @@ def _first_reading(lay: np.void, pitch: float, yaw: float) -> tuple[float, float
 def _run(
     sims: _Sims,
     laws: list[Law],
-    table: Table,
+    tables: tuple[Table, Table],
     pitch_ref: float,
     yaw_ref: float,
     nthread: int,
@@ -323,7 +336,7 @@ def _run(
     """
     nsim, n = len(sims.models), sims.n
     b = _start(sims, max(1, min(nthread, nsim)))  # userdata 0 so far: no control yet
-    tables = _Tables(sims, laws, table, (float(pitch_ref), float(yaw_ref)))
+    tables = _Tables(sims, laws, tables, (float(pitch_ref), float(yaw_ref)))
     userdata = b.bind("userdata")
     userdata[:, 0] = callback.MAGIC
     userdata[:, 1] = float(tables.header.ctypes.data)

@@ -42,6 +42,7 @@ from twin.loops.mujoco_c import (
     state_size,
 )
 from twin.loops.period import LAYOUT, ROW_WIDTH, Table, disturbance_at, period
+from twin.schedule import FIELDS
 
 __all__ = ["HEADER", "MAGIC", "SIM_COLUMNS", "USERDATA", "control", "installed"]
 
@@ -63,6 +64,9 @@ HEADER: tuple[str, ...] = (
     "dist_values",  # address of the (nsim, m, 2) torques, N m
     "dist_m",  # m, 0 for no disturbance
     "nq", "nv",  # sizes of the models' qpos and qvel
+    "sched_times",  # address of the (ms,) schedule's periods (twin.loops.period.schedule_table)
+    "sched_values",  # address of its (ms, len(twin.schedule.FIELDS)) rows, shared by all sims
+    "sched_m",  # ms, 0 for no schedule
 )  # fmt: skip
 """Entries of the run's header array (float64; addresses and counts as exact doubles)."""
 
@@ -78,6 +82,8 @@ _H_SIMS, _H_W, _H_PL, _H_SL = _H["sims"], _H["width"], _H["p_len"], _H["s_len"]
 _H_LAY, _H_BLOCK, _H_BLOCK_LEN, _H_K0 = _H["layouts"], _H["block"], _H["block_len"], _H["k0"]
 _H_NSIM, _H_DT, _H_DV, _H_DM = _H["nsim"], _H["dist_times"], _H["dist_values"], _H["dist_m"]
 _H_NQ, _H_NV = _H["nq"], _H["nv"]
+_H_ST, _H_SV, _H_SM = _H["sched_times"], _H["sched_values"], _H["sched_m"]
+_NF = len(FIELDS)
 
 # mjtState bits (mujoco.mjtState), as compile-time constants. mj_getState concatenates the
 # selected parts in the order of their bits: time, qpos, qvel, ctrl, userdata.
@@ -132,7 +138,14 @@ def control(m, d):  # pragma: no cover - compiled; tests/twin/loops/test_batch.p
     k = int(head[_H_K0]) + i
     truth = (th, ps, thd, psd)
     dist = Table(times, values)
-    ok, vp, vy, tau_p, tau_y, _ = period(lay, p, s, buf[0], k, truth, (0.0, 0.0), dist, out, i)
+    sched_m = int(head[_H_SM])
+    sched = Table(
+        numba.carray(as_doubles(head[_H_ST]), sched_m),
+        numba.carray(as_doubles(head[_H_SV]), (sched_m, _NF)),
+    )
+    ok, vp, vy, tau_p, tau_y, _ = period(
+        lay, p, s, buf[0], k, truth, (0.0, 0.0), dist, sched, out, i
+    )
     if not ok:  # the simulation has failed: 0 V from here on, its samples NaN
         sim[c_step + 1] = 1.0
         vp = vy = 0.0

@@ -10,8 +10,10 @@ to know about a rig is one typed record, :data:`LAYOUT` (:func:`make_layout`).
 
 Row ``k`` of a run's log holds the angles read at ``t_k = k dt``, the voltages applied from
 ``t_k`` on, the true state at ``t_k``, the law's :data:`controllers.law.OUTPUTS` and the
-disturbance at ``t_k`` (:data:`ROW_COLUMNS`). The disturbance is applied at the simulation
-time, which can differ from ``k dt`` by rounding on a switching boundary.
+disturbance at ``t_k`` and the voltage offsets of an identification schedule
+(:data:`ROW_COLUMNS`). The disturbance is applied at the simulation time, which can differ
+from ``k dt`` by rounding on a switching boundary; the schedule (:mod:`twin.schedule`) is
+keyed by the period ``k`` itself.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from twin.calibration import quantized_angle
 from twin.disturbance import PiecewiseConstant
 from twin.logs import BASE_COLUMNS, SIM_COLUMNS
 from twin.rig import RigParams
+from twin.schedule import EXC_COLUMNS, FIELDS, Schedule
 from twin.sim import axis_addresses
 
 # Every loop module imports this one before its compiled functions are loaded: drop their
@@ -61,6 +64,7 @@ __all__ = [
     "encoder_angle",
     "make_layout",
     "period",
+    "schedule_table",
 ]
 
 CONTROL_COLUMNS = (
@@ -71,7 +75,7 @@ CONTROL_COLUMNS = (
     "tau_dist_pitch",  # N m, external disturbance torque
     "tau_dist_yaw",  # N m
 )
-RUN_EXTRA_COLUMNS = (*SIM_COLUMNS, *CONTROL_COLUMNS)
+RUN_EXTRA_COLUMNS = (*SIM_COLUMNS, *CONTROL_COLUMNS, *EXC_COLUMNS)
 """The columns a twin run logs after :data:`twin.logs.BASE_COLUMNS`."""
 ROW_COLUMNS = (*BASE_COLUMNS, *RUN_EXTRA_COLUMNS)
 """Every column of a period's row, in order."""
@@ -82,6 +86,8 @@ _T, _PITCH, _YAW, _REF_P, _REF_Y = (_COL[c] for c in BASE_COLUMNS[:5])
 _VP, _VY = _COL["v_pitch"], _COL["v_yaw"]
 _TH, _PS, _THD, _PSD = (_COL[c] for c in SIM_COLUMNS)
 _TQ_P, _TQ_Y, _RATE_P, _RATE_Y, _DIST_P, _DIST_Y = (_COL[c] for c in CONTROL_COLUMNS)
+_EXC_P, _EXC_Y = (_COL[c] for c in EXC_COLUMNS)
+_V_EXC_P, _V_EXC_Y, _OPEN_P, _OPEN_Y, _DREF_P, _DREF_Y = range(len(FIELDS))
 _S_TQ_P, _S_TQ_Y = OUTPUTS.index("torque_p"), OUTPUTS.index("torque_y")
 _S_RATE_P, _S_RATE_Y = OUTPUTS.index("rate_p"), OUTPUTS.index("rate_y")
 
@@ -141,6 +147,16 @@ class Table(NamedTuple):
         return cls(np.array(times, dtype=np.float64), values)
 
 
+def schedule_table(schedule: Schedule | None) -> Table:
+    """A :class:`twin.schedule.Schedule` as the compiled code takes it: the periods as
+    ``times`` (exact floats), the rows as ``values``; empty for None."""
+    if schedule is None:
+        return Table(np.empty(0), np.empty((0, len(FIELDS))))
+    return Table(
+        schedule.periods.astype(np.float64), np.ascontiguousarray(schedule.values, np.float64)
+    )
+
+
 def make_layout(
     model: mujoco.MjModel, params: RigParams, pitch_ref: float, yaw_ref: float
 ) -> np.ndarray:
@@ -174,8 +190,8 @@ encoder_angle = numba.njit(cache=True, nogil=True)(quantized_angle)
 
 
 @numba.njit(cache=True, nogil=True)
-def disturbance_at(times: np.ndarray, values: np.ndarray, t: float) -> tuple[float, float]:
-    """``PiecewiseConstant(times, values)(t)``: ``bisect_right`` then hold (0 before)."""
+def row_at(times: np.ndarray, t: float) -> int:
+    """The row of a piecewise-constant table that holds at ``t``: ``bisect_right - 1``."""
     lo, hi = 0, times.size
     while lo < hi:  # bisect.bisect_right
         mid = (lo + hi) // 2
@@ -183,9 +199,16 @@ def disturbance_at(times: np.ndarray, values: np.ndarray, t: float) -> tuple[flo
             hi = mid
         else:
             lo = mid + 1
-    if lo == 0:
+    return lo - 1
+
+
+@numba.njit(cache=True, nogil=True)
+def disturbance_at(times: np.ndarray, values: np.ndarray, t: float) -> tuple[float, float]:
+    """``PiecewiseConstant(times, values)(t)``: ``bisect_right`` then hold (0 before)."""
+    j = row_at(times, t)
+    if j < 0:
         return 0.0, 0.0
-    return values[lo - 1, 0], values[lo - 1, 1]
+    return values[j, 0], values[j, 1]
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -198,14 +221,35 @@ def command(
     yaw_ref: float,
     vmax_p: float,
     vmax_y: float,
-) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
-    """The law's voltages and the rig's clip: ``(v_p, v_y, v_p_clipped, v_y_clipped)``, V.
+    sched: Table,
+    k: int,
+) -> tuple[float, float, float, float, float, float, float, float]:  # pragma: no cover
+    """The law, the schedule and the rig's clip at period ``k``.
 
     ``p``, ``s`` are the law's arrays (:class:`controllers.law.Law`); the angles and
-    references are rad. NaN voltages pass the clip as NaN: the caller refuses them.
+    references are rad. The schedule's row at ``k`` (:func:`schedule_table`; none before its
+    first period) moves the references by ``dref``, adds ``v_exc`` to the law's voltages
+    (or, on an open axis, replaces them by it), and only then the voltages are clipped.
+
+    Returns
+    -------
+    tuple of float
+        ``(v_p, v_y, v_p_clipped, v_y_clipped)`` (V), the references used (rad) and the
+        voltage offsets applied (V). NaN law voltages on a closed axis pass the clip as NaN:
+        the caller refuses them.
     """
-    vp, vy = law_step(p, s, pitch, yaw, pitch_ref, yaw_ref)
-    return vp, vy, clamp(vp, vmax_p), clamp(vy, vmax_y)
+    times, values = sched
+    j = row_at(times, float(k)) if times.size > 0 else -1
+    if j < 0:
+        vp, vy = law_step(p, s, pitch, yaw, pitch_ref, yaw_ref)
+        return vp, vy, clamp(vp, vmax_p), clamp(vy, vmax_y), pitch_ref, yaw_ref, 0.0, 0.0
+    row = values[j]
+    ref_p, ref_y = pitch_ref + row[_DREF_P], yaw_ref + row[_DREF_Y]
+    vp, vy = law_step(p, s, pitch, yaw, ref_p, ref_y)
+    e_p, e_y = row[_V_EXC_P], row[_V_EXC_Y]
+    vp = e_p if row[_OPEN_P] != 0.0 else vp + e_p
+    vy = e_y if row[_OPEN_Y] != 0.0 else vy + e_y
+    return vp, vy, clamp(vp, vmax_p), clamp(vy, vmax_y), ref_p, ref_y, e_p, e_y
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -218,6 +262,7 @@ def period(
     truth: tuple[float, float, float, float],
     noise: tuple[float, float],
     dist: Table,
+    sched: Table,
     rows: np.ndarray,
     r: int,
 ) -> tuple[bool, float, float, float, float, bool]:  # pragma: no cover - compiled
@@ -239,6 +284,8 @@ def period(
         Encoder noise added to the true angles before the encoders read them, rad.
     dist : Table
         The disturbance (:class:`Table`; ``values`` of this run).
+    sched : Table
+        The identification schedule (:func:`schedule_table`), applied by :func:`command`.
     row : ndarray, (ROW_WIDTH,)
         Filled with the period's :data:`ROW_COLUMNS`.
 
@@ -252,8 +299,9 @@ def period(
     th, ps, thd, psd = truth
     pitch = encoder_angle(th + noise[0], lay.sign_p, lay.cpr_p, lay.zero_p, lay.res_p)
     yaw = encoder_angle(ps + noise[1], lay.sign_y, lay.cpr_y, lay.zero_y, lay.res_y)
-    ref_p, ref_y = lay.ref_p, lay.ref_y
-    vp, vy, vp_c, vy_c = command(p, s, pitch, yaw, ref_p, ref_y, lay.vmax_p, lay.vmax_y)
+    vp, vy, vp_c, vy_c, ref_p, ref_y, e_p, e_y = command(
+        p, s, pitch, yaw, lay.ref_p, lay.ref_y, lay.vmax_p, lay.vmax_y, sched, k
+    )
     if vp != vp or vy != vy:
         return False, 0.0, 0.0, 0.0, 0.0, False
     times, values = dist
@@ -280,4 +328,6 @@ def period(
         row[_RATE_Y] = s[_S_RATE_Y]
         row[_DIST_P] = d_p
         row[_DIST_Y] = d_y
+        row[_EXC_P] = e_p
+        row[_EXC_Y] = e_y
     return True, vp_c, vy_c, tau_p, tau_y, vp_c != vp or vy_c != vy

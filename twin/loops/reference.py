@@ -13,12 +13,14 @@ from collections.abc import Callable
 from controllers.law import OUTPUTS, Law
 from twin.disturbance import PiecewiseConstant
 from twin.logs import PackedRows
+from twin.schedule import FIELDS, Schedule
 from twin.sim import Twin
 
 __all__ = ["simulate_stepwise"]
 
 _TQ_P, _TQ_Y = OUTPUTS.index("torque_p"), OUTPUTS.index("torque_y")
 _RATE_P, _RATE_Y = OUTPUTS.index("rate_p"), OUTPUTS.index("rate_y")
+_V_EXC_P, _V_EXC_Y, _OPEN_P, _OPEN_Y, _DREF_P, _DREF_Y = range(len(FIELDS))
 
 
 def simulate_stepwise(
@@ -30,10 +32,13 @@ def simulate_stepwise(
     disturbance: PiecewiseConstant | None,
     log: PackedRows | None,
     progress: Callable[[float], None] | None = None,
+    schedule: Schedule | None = None,
 ) -> None:
     """:func:`twin.loops.single.simulate`, one Python call of ``sense``, ``update``, ``step``.
 
-    The twin and the law must be reset; the twin's disturbance is ``disturbance``.
+    The twin and the law must be reset; the twin's disturbance is ``disturbance``. The
+    schedule's row at period ``k`` (:meth:`twin.schedule.Schedule.at`) moves the set-points,
+    adds its voltages to the law's (or replaces them on an open axis), before the clip.
 
     Raises
     ------
@@ -53,12 +58,23 @@ def simulate_stepwise(
     full = len(buffer)
     offset = 0
     d_p = d_y = 0.0  # disturbance torques (N m), logged
+    at = schedule.at if schedule is not None else None
     try:
         for k in range(n):
             if progress is not None and k % every == 0:
                 progress(k / n)
             th, ps, thd, psd, pitch, yaw = sense()
-            vp, vy = update(pitch, yaw, r_p, r_y)
+            row = at(k) if at is not None else None
+            e_p = e_y = 0.0
+            if row is None:
+                r_p, r_y = pitch_ref, yaw_ref
+                vp, vy = update(pitch, yaw, r_p, r_y)
+            else:
+                r_p, r_y = pitch_ref + row[_DREF_P], yaw_ref + row[_DREF_Y]
+                vp, vy = update(pitch, yaw, r_p, r_y)
+                e_p, e_y = float(row[_V_EXC_P]), float(row[_V_EXC_Y])
+                vp = e_p if row[_OPEN_P] != 0.0 else vp + e_p
+                vy = e_y if row[_OPEN_Y] != 0.0 else vy + e_y
             if vp != vp or vy != vy:
                 raise FloatingPointError(f"controller produced NaN at t = {k * dt:.3f} s")
             vp, vy = step(vp, vy)
@@ -70,7 +86,7 @@ def simulate_stepwise(
             pack(
                 buffer, offset,
                 t, pitch, yaw, r_p, r_y, vp, vy, th, ps, thd, psd,
-                state[_TQ_P], state[_TQ_Y], state[_RATE_P], state[_RATE_Y], d_p, d_y,
+                state[_TQ_P], state[_TQ_Y], state[_RATE_P], state[_RATE_Y], d_p, d_y, e_p, e_y,
             )  # fmt: skip
             offset += row_bytes
             if offset == full:

@@ -26,7 +26,8 @@ from controllers.law import Law
 from twin.disturbance import PiecewiseConstant
 from twin.logs import PackedRows
 from twin.loops.mujoco_c import get_state, mj_step, scratch
-from twin.loops.period import ROW_WIDTH, Table, make_layout, period
+from twin.loops.period import ROW_WIDTH, Table, make_layout, period, schedule_table
+from twin.schedule import Schedule
 from twin.sim import Twin
 
 __all__ = ["STATUS", "CompiledLoop", "MjViews", "run_periods", "simulate"]
@@ -58,6 +59,7 @@ def run_periods(
     law: tuple[np.ndarray, np.ndarray],
     noise: np.ndarray,
     dist: Table,
+    sched: Table,
     k0: int,
     rows: np.ndarray,
     status: np.ndarray,
@@ -78,6 +80,8 @@ def run_periods(
         Encoder noise (rad) added to the true angles per period (zeros for none).
     dist : Table
         The disturbance.
+    sched : Table
+        The identification schedule (:func:`twin.loops.period.schedule_table`).
     k0 : int
         First period.
     rows : ndarray, (count, ROW_WIDTH) or (1, ROW_WIDTH)
@@ -104,7 +108,7 @@ def run_periods(
             now[0] = 0.0  # unused: no disturbance to evaluate
         ok, vp, vy, tau_p, tau_y, clipped = period(
             lay, p, s, now[0], k, (th, ps, thd, psd), (noise[i, 0], noise[i, 1]), dist,
-            rows, i if logging else -1,
+            sched, rows, i if logging else -1,
         )  # fmt: skip
         if not ok:
             status[1] = k
@@ -135,6 +139,8 @@ class CompiledLoop:
         Set-points, rad.
     disturbance : twin.disturbance.PiecewiseConstant or None
         External torques, N m.
+    schedule : twin.schedule.Schedule or None
+        Voltage offsets, open axes and set-point offsets per period.
     """
 
     def __init__(
@@ -144,11 +150,13 @@ class CompiledLoop:
         pitch_ref: float,
         yaw_ref: float,
         disturbance: PiecewiseConstant | None,
+        schedule: Schedule | None = None,
     ) -> None:
         self._twin = twin
         self._law = law.kernel_arrays
         self._lay = make_layout(twin.model, twin.params, float(pitch_ref), float(yaw_ref))[0]
         self._dist = Table.of(disturbance)
+        self._sched = schedule_table(schedule)
         self._scratch = np.empty((1, ROW_WIDTH))
         d = twin.data
         self._mj = MjViews(d.qpos, d.qvel, d.ctrl, d.qfrc_applied)
@@ -173,7 +181,7 @@ class CompiledLoop:
         out = rows[:count] if rows.shape[0] else self._scratch
         run_periods(
             tw.model._address, tw.data._address, self._mj, self._lay, self._law, noise,
-            self._dist, k0, out, self.status,
+            self._dist, self._sched, k0, out, self.status,
         )  # fmt: skip
         status = self.status
         if status[0]:  # what Twin.step leaves behind
@@ -193,6 +201,7 @@ def simulate(
     disturbance: PiecewiseConstant | None,
     log: PackedRows | None,
     progress: Callable[[float], None] | None = None,
+    schedule: Schedule | None = None,
 ) -> None:
     """Run ``n`` periods of a reset twin and law in blocks, appending every row to ``log``.
 
@@ -200,14 +209,15 @@ def simulate(
     :data:`twin.loops.period.RUN_EXTRA_COLUMNS`, or None to record nothing. ``progress`` is
     called with ``k / n`` before period ``k``, at least every hundredth of the run. An
     interrupted run (Ctrl-C, an exception from ``progress``, a NaN voltage) has given ``log``
-    every period it made.
+    every period it made. ``schedule`` is an identification experiment's
+    (:mod:`twin.schedule`), or None.
 
     Raises
     ------
     FloatingPointError
         If the law's voltages are NaN (nothing NaN reaches the motors).
     """
-    loop = CompiledLoop(twin, law, pitch_ref, yaw_ref, disturbance)
+    loop = CompiledLoop(twin, law, pitch_ref, yaw_ref, disturbance, schedule)
     block = log.block_rows if log is not None else _UNLOGGED_BLOCK
     if progress is not None:
         block = min(block, max(1, n // 100))
