@@ -416,7 +416,7 @@ class _Run:
             pitch_ref, yaw_ref, e_p, e_y = tick.last
             row = (t, pitch, yaw, pitch_ref, yaw_ref, vp, vy, sample.timestamp, start - host0,
                    sample.sequence, sample.status, sample.faults)  # fmt: skip
-            writer.append(row + (e_p, e_y) if scheduled else row)
+            writer.append((*row, e_p, e_y) if scheduled else row)
             self.n = n + 1
             if self.n >= n_max:
                 raise DeviceFault(

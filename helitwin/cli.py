@@ -24,6 +24,7 @@ from helitwin import (
     cmd_control,
     cmd_design,
     cmd_emulate,
+    cmd_ident,
     cmd_montecarlo,
     cmd_render,
     cmd_simreal,
@@ -276,6 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmd_montecarlo.register(sub, rig_flag)
     cmd_versus.register(sub, rig_flag)
     cmd_render.register(sub)
+    cmd_ident.register(sub, rig_flag)
 
     text = "benchmarks: costs as ratios against baselines of the same run"
     p = add("bench", cmd_bench, text, formatter_class=_BenchHelp)

@@ -27,6 +27,13 @@ from helitwin._gains import (
     gains_from_args,
     lqr_weights_from_args,
 )
+from helitwin._ident_flags import (
+    check_ident_flags,
+    ident_flags,
+    ident_spec,
+    print_curves,
+    staircase_curves,
+)
 from twin.errors import UserError
 
 # Imports inside functions: start-up time. A command imports the twin (MuJoCo, numba, scipy,
@@ -47,13 +54,17 @@ def _grid_size(text: str) -> int:
 
 
 # -- run -----------------------------------------------------------------------------------
-def _scenario(args: argparse.Namespace) -> Any:
+def _scenario(args: argparse.Namespace, params: Any) -> Any:
     from twin.scenario import disturbance_scenario, paper_scenario, step_scenario, with_duration
 
     if args.scenario == "paper":
         return with_duration(paper_scenario(), args.duration)
     if args.scenario == "disturbance":
         return with_duration(disturbance_scenario(), args.duration)
+    if args.scenario == "ident":
+        from twin.ident.plan import ident_scenario
+
+        return ident_scenario(ident_spec(args), params.control_period)
     pitch0 = None if args.pitch0 is None else math.radians(args.pitch0)
     return step_scenario(
         math.radians(args.pitch_ref),
@@ -125,6 +136,10 @@ def _check_run_flags(args: argparse.Namespace, params: Any) -> None:
             f"--pitch-ref {args.pitch_ref:g} deg: beyond the hardware stops of rig "
             f"{params.name} ([{lo:.1f}, {hi:.1f}] deg)"
         )
+    if args.scenario == "ident":
+        check_ident_flags(args, params)
+    elif args.signal is not None:
+        raise UserError("--signal: only with the ident scenario (helitwin run ident --signal ...)")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -133,7 +148,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     rig, driver = _rig_and_driver(args)
     _check_run_flags(args, rig.params)
-    scenario = _scenario(args)
+    scenario = _scenario(args, rig.params)
     gains = gains_from_args(args, rig)
     law = {"law": args.controller, "lqr_weights": lqr_weights_from_args(args)}
     _check_law_flags(args)
@@ -154,6 +169,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             result = run_on_device(
                 scenario, device, rig, out, gains, _controller_options(args),
                 pacing=args.pacing, progress=progress, **law,
+                compare=scenario.schedule is None,  # the counterpart would lack the schedule
                 stale_after_s=STALE_AFTER_S if stale is None else stale / 1e3,
             )  # fmt: skip
     else:
@@ -172,6 +188,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             **law,
         )
     progress.done()
+    if scenario.name == "ident-staircase":
+        staircase_curves(result, rig, out)
     if args.json:
         print(json.dumps(result.metrics, indent=2))
     else:
@@ -181,6 +199,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         loop = result.metrics.get("loop")
         if loop:
             print(_loop_line(loop))
+        if "curves" in result.metrics:
+            print_curves(result.metrics["curves"])
         comparison = result.metrics.get("comparison")
         if comparison:
             verdicts = ", ".join(
@@ -332,7 +352,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         "counterparts and their comparison).",
     )
     p.set_defaults(handler=cmd_run)
-    p.add_argument("scenario", choices=["paper", "step", "disturbance"])
+    p.add_argument("scenario", choices=["paper", "step", "disturbance", "ident"])
     p.add_argument("--out", help="output folder (default out/SCENARIO)")
     p.add_argument("--duration", type=positive_float, default=None, help="seconds")
     p.add_argument(
@@ -399,6 +419,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    ident_flags(p)
 
 
 def _add_analyze(sub: argparse._SubParsersAction, rig_flag: RigFlag) -> None:

@@ -153,9 +153,9 @@ def simulate_batch(
     models = list(models)
     sims = _validate(models, laws, duration, pitch0, yaw0, disturbances, nthread)
     table = Table.stack(list(disturbances) if disturbances is not None else [None] * len(models))
-    tables = (table, schedule_table(schedule))
+    inputs = (table, schedule_table(schedule))
     return _run(
-        sims, list(laws), tables, pitch_ref, yaw_ref, nthread, record, steady_window, progress
+        sims, list(laws), inputs, pitch_ref, yaw_ref, nthread, record, steady_window, progress
     )
 
 
@@ -254,9 +254,9 @@ class _Tables:
     """
 
     def __init__(
-        self, sims: _Sims, laws: list[Law], tables: tuple[Table, Table], refs: tuple[float, float]
+        self, sims: _Sims, laws: list[Law], inputs: tuple[Table, Table], refs: tuple[float, float]
     ) -> None:
-        table, sched = tables
+        table, sched = inputs
         nsim = len(sims.models)
         lays = np.concatenate(
             [make_layout(m, p, *refs) for m, p in zip(sims.models, sims.params, strict=True)]
@@ -321,7 +321,7 @@ def _first_reading(lay: np.void, pitch: float, yaw: float) -> tuple[float, float
 def _run(
     sims: _Sims,
     laws: list[Law],
-    tables: tuple[Table, Table],
+    inputs: tuple[Table, Table],
     pitch_ref: float,
     yaw_ref: float,
     nthread: int,
@@ -336,7 +336,7 @@ def _run(
     """
     nsim, n = len(sims.models), sims.n
     b = _start(sims, max(1, min(nthread, nsim)))  # userdata 0 so far: no control yet
-    tables = _Tables(sims, laws, tables, (float(pitch_ref), float(yaw_ref)))
+    tables = _Tables(sims, laws, inputs, (float(pitch_ref), float(yaw_ref)))
     userdata = b.bind("userdata")
     userdata[:, 0] = callback.MAGIC
     userdata[:, 1] = float(tables.header.ctypes.data)
