@@ -116,7 +116,9 @@ def run_on_device(
     (:func:`twin.simreal.counterparts.compare_with_counterparts`); the verdicts are in
     ``result.metrics["comparison"]``. ``law`` (:data:`twin.configure.LAW_KINDS`) picks the paper's
     law or the LQR+I (linearised at the scenario's pitch set-point, ``lqr_weights`` the
-    diagonals of Q and R); the rig loop runs either compiled.
+    diagonals of Q and R); the rig loop runs either compiled. An identification scenario's
+    schedule (:mod:`twin.schedule`) is applied per rig tick by the loop
+    (:class:`drivers.loop._Tick`), its voltage offsets logged after the standard columns.
 
     Raises
     ------
@@ -149,7 +151,7 @@ def run_on_device(
 
     loop = run_loop(
         device, controller, reference, scenario.duration, log_path, meta,
-        pacing=pacing, stale_after_s=stale_after_s,
+        pacing=pacing, stale_after_s=stale_after_s, schedule=scenario.schedule,
     )  # fmt: skip
     metrics = run_metrics(log_path, rig.params, scenario)
     metrics["loop"] = loop_summary(loop.timing, loop.errors)
