@@ -1,0 +1,46 @@
+"""Identification experiments on a device (the twin behind the driver interface): the
+schedule is applied per rig tick, logged, and every end -- complete or fault -- is 0 V."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.device import DeviceFault
+from drivers.factory import open_device
+from drivers.run import run_on_device
+from twin.ident.plan import IdentSpec, ident_scenario
+from twin.logs import read_log
+
+
+def test_a_prbs_run_on_a_rig_logs_its_excitation_and_ends_at_zero_volts(tmp_path, rig):
+    scenario = ident_scenario(
+        IdentSpec("prbs", settle=1.0, duration=2.0), rig.params.control_period
+    )
+    with open_device({"kind": "twin"}, rig) as interface:
+        result = run_on_device(scenario, interface, rig, tmp_path / "rig", figures=False,
+                               compare=False)  # fmt: skip
+        assert interface.twin.applied == (0.0, 0.0)
+    log = read_log(result.log)
+    assert log.metadata["status"] == "complete" and log.metadata["motors_disabled"]
+    assert log.metadata["experiment"]["schedule"]["type"] == "prbs"
+    exc = log["v_exc_pitch"]
+    assert np.all(exc[log.t < 0.999] == 0.0)
+    assert set(np.unique(exc[(log.t >= 1.0) & (log.t < 2.99)])) == {-1.0, 1.0}
+    assert np.all(log["v_exc_yaw"] == 0.0)
+
+
+def test_a_fault_during_an_ident_run_ends_at_zero_volts(tmp_path, rig):
+    """+20 V on top of the law drives pitch into the soft limit below the upper stop."""
+    spec = IdentSpec("steps", settle=1.0, duration=4.0, steps=(20.0,), hold=4.0)
+    scenario = ident_scenario(spec, rig.params.control_period)
+    with open_device({"kind": "twin"}, rig) as interface:
+        with pytest.raises(DeviceFault, match=r"soft limits.*0 V"):
+            run_on_device(scenario, interface, rig, tmp_path / "rig", figures=False,
+                          compare=False)  # fmt: skip
+        assert interface.twin.applied == (0.0, 0.0)
+    log = read_log(tmp_path / "rig" / "log.csv")
+    assert log.metadata["status"].startswith("fault") and log.metadata["motors_disabled"]
+    assert math.degrees(log["pitch"].max()) > math.degrees(rig.params.pitch_max) - 4.0
