@@ -41,8 +41,8 @@ def _hover_voltages(p, theta: float, psi: float) -> tuple[float, float]:
 
 def _staircase_log(p, levels_deg, yaws, hold=4.0, noise=0.01, seed=0, unsteady=()) -> Log:
     rng = np.random.default_rng(seed)
-    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "pitch", "yaw", "pitch_ref",
-                                                           "yaw_ref", "v_pitch", "v_yaw")}  # fmt: skip
+    names = ("t", "pitch", "yaw", "pitch_ref", "yaw_ref", "v_pitch", "v_yaw")
+    cols: dict[str, list[np.ndarray]] = {k: [] for k in names}
     n = round(hold * RATE)
     for j, (deg, psi) in enumerate(zip(levels_deg, yaws, strict=True)):
         th = math.radians(deg)
