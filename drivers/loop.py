@@ -134,7 +134,7 @@ class _Tick:
         if schedule is not None and self.law is None:
             raise ValueError("an identification schedule needs a compiled law")
         self.sched = schedule_table(schedule)
-        self.scheduled = schedule is not None  # the log has EXC_COLUMNS
+        self.exc_columns = EXC_COLUMNS if schedule is not None else ()  # logged after the rest
         self.k = 0
         self.last = (0.0, 0.0, 0.0, 0.0)
         if self.law is not None:
@@ -252,9 +252,7 @@ def run_loop(
     period_s
         Control period (s); the rig's (1 / control_rate) if None.
     schedule
-        An identification experiment's schedule (:mod:`twin.schedule`), applied per rig tick
-        by :class:`_Tick`; the log then holds the set-points it gave and, after the
-        standard columns, its voltage offsets (:data:`twin.schedule.EXC_COLUMNS`).
+        An identification schedule (:mod:`twin.schedule`), applied per tick (:class:`_Tick`).
 
     Returns
     -------
@@ -278,8 +276,7 @@ def run_loop(
     meta.update(stale_after_s=stale_after_s, **(metadata or {}))
     # The sink process formats the log on the other core: a block written in the loop would
     # stall a 1 kHz loop for milliseconds (twin/logs/sink.py).
-    columns = (*EXTRA_COLUMNS, *EXC_COLUMNS) if schedule is not None else EXTRA_COLUMNS
-    writer = LogWriter(log_path, columns, meta, background=True)
+    writer = LogWriter(log_path, (*EXTRA_COLUMNS, *tick.exc_columns), meta, background=True)
     run = _Run(rig, tick, reference, duration, limits, Pacer(rig, pacing, period, stale_after_s))
     fault, cause, summary, errors, status = _execute(run, writer, timing, realtime)
     if fault is not None:
@@ -388,7 +385,7 @@ class _Run:
         sample = prev = first
         last_start = host0
         n_max = timing.periods.size
-        scheduled = tick.scheduled
+        scheduled = bool(tick.exc_columns)
         while True:
             n = self.n
             sample = pacer.next(n, sample, timing.counters)
