@@ -18,7 +18,7 @@ import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from controllers import PAPER_TABLE_GAINS, AxisSpec, HeliGains, helicopter_gains
 from controllers.law import Law
@@ -48,23 +48,13 @@ __all__ = [
 ]
 
 
-class Loop(Protocol):
-    """A way to run ``n`` periods of a reset twin and law: :func:`twin.loops.single.simulate`,
-    or the reference :func:`twin.loops.reference.simulate_stepwise` (the same parameters)."""
-
-    def __call__(
-        self,
-        twin: Twin,
-        law: Law,
-        pitch_ref: float,
-        yaw_ref: float,
-        n: int,
-        disturbance: PiecewiseConstant | None,
-        log: PackedRows | None,
-        progress: OnProgress = None,
-        schedule: Schedule | None = None,
-    ) -> None:
-        """Run the periods (see :func:`twin.loops.single.simulate`)."""
+Loop = Callable[
+    [Twin, Law, float, float, int, PiecewiseConstant | None, PackedRows | None, OnProgress,
+     Schedule | None],
+    None,
+]  # fmt: skip
+"""A way to run ``n`` periods of a reset twin and law: :func:`twin.loops.single.simulate`, or
+the reference :func:`twin.loops.reference.simulate_stepwise` (the same parameters)."""
 
 
 def design_gains(params: RigParams, pitch: AxisSpec, yaw: AxisSpec | None = None) -> HeliGains:
