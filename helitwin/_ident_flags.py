@@ -155,7 +155,7 @@ def staircase_curves(result: Any, rig: Any, out: Path) -> None:
     """The thrust curves of a staircase run: into ``metrics["curves"]`` (and metrics.json)
     and ``curve.toml``; a run without enough steady levels says why in ``curves.error``."""
     try:
-        curves = curves_of(result.log, rig.params, out / "curve.toml", "quadratic")
+        curves = curves_of(result.log, rig.params, out / "curve.toml", "auto")
     except UserError as exc:  # the run is kept; the analysis says why it found no curve
         curves = {"error": str(exc)}
     result.metrics["curves"] = curves

@@ -41,7 +41,8 @@ def register(sub: argparse._SubParsersAction, rig_flag: RigFlag) -> None:
     p.set_defaults(handler=cmd_curve)
     p.add_argument("log", help="the staircase log (CSV, with pitch_ref per level)")
     p.add_argument("--out", help="the TOML fragment to write (default LOG_curve.toml)")
-    p.add_argument("--model", choices=("quadratic", "linear"), default="quadratic",
-                   help="the curve: quadratic with a dead band (default) or linear")  # fmt: skip
+    p.add_argument("--model", choices=("auto", "quadratic", "linear"), default="auto",
+                   help="the curve: quadratic with a dead band, linear, or auto (default: "
+                   "the one with the lower Akaike criterion)")  # fmt: skip
     rig_flag(p)
     p.add_argument("--json", action="store_true", help="print the analysis as JSON")

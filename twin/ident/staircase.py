@@ -35,6 +35,7 @@ from twin.rig import RigParams
 __all__ = [
     "CurveFit",
     "Level",
+    "aic",
     "analyze_staircase",
     "curve_points",
     "fit_curve",
@@ -189,12 +190,31 @@ def toml_fragment(fits: dict[str, CurveFit]) -> str:
 YAW_SPAN_V = 0.5  # a yaw curve is fitted only if the levels' yaw voltages span this much, V
 
 
-def analyze_staircase(log: Log, p: RigParams, model: str = "quadratic") -> dict[str, Any]:
+def aic(fit: CurveFit) -> float:
+    """Akaike's criterion of a least-squares fit: ``n ln(RSS / n) + 2 k``."""
+    rss = max(fit.rms**2 * fit.points, 1e-300)
+    return fit.points * math.log(rss / fit.points) + 2 * len(fit.values)
+
+
+def _best_fit(v: np.ndarray, f: np.ndarray, model: str, axis: str) -> CurveFit:
+    """``model``'s fit, or for ``"auto"`` the quadratic or the linear one, whichever has the
+    lower :func:`aic` (the linear alone with too few levels for the quadratic)."""
+    if model != "auto":
+        return fit_curve(v, f, model, axis)
+    linear = fit_curve(v, f, "linear", axis)
+    if v.size < 3:
+        return linear
+    quadratic = fit_curve(v, f, "quadratic", axis)
+    return quadratic if aic(quadratic) < aic(linear) else linear
+
+
+def analyze_staircase(log: Log, p: RigParams, model: str = "auto") -> dict[str, Any]:
     """The staircase analysis of a log: its levels, the curve points, the fitted curves.
 
-    Returns a JSON-ready dict: ``levels`` (deg, V, steady or not), ``points`` (V), ``fits``
-    per axis (:meth:`CurveFit.as_dict`; yaw only when its voltages span
-    :data:`YAW_SPAN_V`: a pitch staircase barely moves them) and ``toml``, the fragment.
+    ``model`` is ``"quadratic"``, ``"linear"`` or ``"auto"`` (:func:`_best_fit`). Returns a
+    JSON-ready dict: ``levels`` (deg, V, steady or not), ``points`` (V), ``fits`` per axis
+    (:meth:`CurveFit.as_dict`; yaw only when its voltages span :data:`YAW_SPAN_V`: a pitch
+    staircase barely moves them) and ``toml``, the fragment.
 
     Raises
     ------
@@ -204,10 +224,10 @@ def analyze_staircase(log: Log, p: RigParams, model: str = "quadratic") -> dict[
     levels = steady_levels(log)
     steady = [lv for lv in levels if lv.steady]
     pts = curve_points(steady, p)
-    fits = {"pitch": fit_curve(pts[:, 0], pts[:, 1], model, "p")}
+    fits = {"pitch": _best_fit(pts[:, 0], pts[:, 1], model, "p")}
     skipped = None
     if pts.shape[0] and np.ptp(pts[:, 2]) >= YAW_SPAN_V:
-        fits["yaw"] = fit_curve(pts[:, 2], pts[:, 3], model, "y")
+        fits["yaw"] = _best_fit(pts[:, 2], pts[:, 3], model, "y")
     else:
         span = float(np.ptp(pts[:, 2])) if pts.shape[0] else 0.0
         skipped = f"yaw voltages span {span:.2f} V < {YAW_SPAN_V} V: yaw curve not identifiable"

@@ -23,16 +23,20 @@ TRUE = {"p": (0.8, 12.0), "y": (0.5, 9.0)}  # (dead band V0, V_ref), V
 RATE = 100.0  # samples per second of the synthetic log
 
 
-def _hover_voltages(p, theta: float, psi: float) -> tuple[float, float]:
-    """The voltages that hold the body at (theta, psi) at rest, through the true curves."""
+def _effective(p, theta: float, psi: float) -> tuple[float, float]:
+    """The effective voltages (V) that hold the body at (theta, psi) at rest."""
     m, g, l, h = p.m_heli, p.g, p.l_cm, p.h_cm
     tau_p = m * g * (l * math.cos(theta) - h * math.sin(theta)) + p.K_sp * (
         theta - p.pitch_spring_ref
     )
     tau_y = p.K_sy * (psi - p.yaw_spring_ref) / math.cos(theta)
     det = p.K_pp * p.K_yy - p.K_py * p.K_yp
-    f_p = (tau_p * p.K_yy - p.K_py * tau_y) / det
-    f_y = (p.K_pp * tau_y - p.K_yp * tau_p) / det
+    return (tau_p * p.K_yy - p.K_py * tau_y) / det, (p.K_pp * tau_y - p.K_yp * tau_p) / det
+
+
+def _hover_voltages(p, theta: float, psi: float) -> tuple[float, float]:
+    """The voltages that hold the body at (theta, psi) at rest, through the true curves."""
+    f_p, f_y = _effective(p, theta, psi)
     out = []
     for f, (v0, v_ref) in ((f_p, TRUE["p"]), (f_y, TRUE["y"])):
         out.append(math.copysign(v0 + math.sqrt(abs(f) * v_ref), f))
@@ -70,7 +74,7 @@ def rig_params():
 def test_the_staircase_gives_back_the_quadratic_curves(rig_params) -> None:
     levels = [-35, -20, -5, 10, 25, 35, 25, 10, -5, -20, -35]
     yaws = np.linspace(-1.5, 1.5, len(levels))  # against the yaw spring: a yaw curve too
-    result = analyze_staircase(_staircase_log(rig_params, levels, yaws), rig_params)
+    result = analyze_staircase(_staircase_log(rig_params, levels, yaws), rig_params, "auto")
     assert all(lv["steady"] for lv in result["levels"]) and len(result["levels"]) == 11
     for axis, key in (("pitch", "p"), ("yaw", "y")):
         fit = result["fits"][axis]
@@ -92,6 +96,29 @@ def test_unsteady_levels_are_left_out_and_said(rig_params) -> None:
     assert "yaw" not in result["fits"] and "not identifiable" in result["yaw_skipped"]
 
 
+def test_auto_picks_the_linear_curve_for_linear_propellers(rig_params) -> None:
+    levels = [-30, -10, 10, 30, 10, -10]
+    log = _staircase_log(rig_params, levels, [0.1] * 6)
+    quadratic = analyze_staircase(log, rig_params, "quadratic")["fits"]["pitch"]
+    # the log's propellers are quadratic: auto keeps the quadratic
+    assert analyze_staircase(log, rig_params)["fits"]["pitch"]["model"] == "quadratic"
+    assert quadratic["rms_v"] < 0.05
+    # the same levels' voltages from a linear curve V_eff = 0.9 V: auto turns linear
+    for name in ("v_pitch", "v_yaw"):
+        log.columns[name] = _linear_voltages(rig_params, log)[name]
+    fit = analyze_staircase(log, rig_params)["fits"]["pitch"]
+    assert fit["model"] == "linear" and fit["curve_scale_p"]["value"] == pytest.approx(0.9, 1e-3)
+
+
+def _linear_voltages(p, log: Log) -> dict[str, np.ndarray]:
+    """The hover voltages of each sample's set-point through V_eff = 0.9 V (a linear curve)."""
+    pairs = [
+        _effective(p, th, psi) for th, psi in zip(log["pitch_ref"], log["yaw_ref"], strict=True)
+    ]
+    f = np.array(pairs) / 0.9
+    return {"v_pitch": f[:, 0], "v_yaw": f[:, 1]}
+
+
 def test_a_linear_curve_is_its_slope() -> None:
     v = np.linspace(-10, 10, 9)
     fit = fit_curve(v, 0.9 * v, "linear", "p")
@@ -102,4 +129,6 @@ def test_a_linear_curve_is_its_slope() -> None:
 def test_too_few_levels_is_a_user_error(rig_params) -> None:
     log = _staircase_log(rig_params, [0, 10], [0.1, 0.1])
     with pytest.raises(UserError, match="2 steady levels, need at least 3"):
-        analyze_staircase(log, rig_params)
+        analyze_staircase(log, rig_params, "quadratic")
+    # auto falls back to the linear curve with two levels
+    assert analyze_staircase(log, rig_params)["fits"]["pitch"]["model"] == "linear"
