@@ -56,7 +56,7 @@ def test_a_staircase_on_the_twin_gives_its_linear_propellers(tmp_path, capsys):
             "--settle", "5", "--hold", "8", "--out", str(out), "--quiet"]  # fmt: skip
     assert main(argv) == 0
     printed = capsys.readouterr().out
-    assert "thrust curve pitch (quadratic)" in printed and (out / "curve.toml").exists()
+    assert "thrust curve pitch (linear)" in printed and (out / "curve.toml").exists()
     assert json.loads((out / "metrics.json").read_text())["curves"]["fits"]["pitch"]
     argv = ["curve", str(out / "log.csv"), "--model", "linear", "--json",
             "--out", str(tmp_path / "c.toml")]  # fmt: skip
