@@ -64,7 +64,7 @@ def _scenario(args: argparse.Namespace, params: Any) -> Any:
     if args.scenario == "ident":
         from twin.ident.plan import ident_scenario
 
-        return ident_scenario(ident_spec(args), params.control_period)
+        return ident_scenario(ident_spec(args), params.control_period, rest=params.pitch_min)
     pitch0 = None if args.pitch0 is None else math.radians(args.pitch0)
     return step_scenario(
         math.radians(args.pitch_ref),

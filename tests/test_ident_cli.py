@@ -28,7 +28,7 @@ def one_error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
 
 def test_an_ident_log_goes_straight_into_fit(tmp_path, capsys):
     out = tmp_path / "prbs"
-    argv = ["run", "ident", "--signal", "prbs", "--settle", "1", "--duration", "3",
+    argv = ["run", "ident", "--signal", "prbs", "--settle", "3", "--duration", "6",
             "--amplitude", "1.5", "--out", str(out), "--quiet", "--json"]  # fmt: skip
     assert main(argv) == 0
     metrics = json.loads(capsys.readouterr().out)
@@ -36,7 +36,7 @@ def test_an_ident_log_goes_straight_into_fit(tmp_path, capsys):
     log = read_log(out / "log.csv")
     sched = log.metadata["experiment"]["schedule"]
     assert sched["type"] == "prbs" and sched["amplitude"] == 1.5 and "clock_s" in sched
-    assert set(np.unique(log["v_exc_pitch"][log.t >= 1.0][:-1])) == {-1.5, 1.5}
+    assert set(np.unique(log["v_exc_pitch"][log.t >= 3.0][:-1])) == {-1.5, 1.5}
     # the fit starts from a rig whose pitch damping is 25 % off and finds the twin's
     start = tmp_path / "start.toml"
     start.write_text(rig_to_toml(load_rig(None, B_p=0.75 * load_rig().params.B_p).params))

@@ -91,3 +91,21 @@ def test_both_axes_get_different_signals_and_the_loop_closes_again_at_the_end() 
 def test_bad_plans_are_user_errors(spec: IdentSpec, match: str) -> None:
     with pytest.raises(UserError, match=match):
         ident_scenario(spec, DT)
+
+
+@pytest.mark.parametrize("signal", ["prbs", "release", "staircase"])
+def test_the_set_point_ramps_up_from_the_rest_pose_during_the_settle(signal: str) -> None:
+    rest = -0.7
+    spec = IdentSpec(signal, settle=4.0, duration=2.0, hold=1.0, levels=(0.3, 0.1),
+                     from_angle=0.3, pitch_ref=0.3, ramp=1.5)  # fmt: skip
+    sc = ident_scenario(spec, DT, rest=rest)
+    plain = ident_scenario(spec, DT)
+    assert sc.schedule is not None and plain.schedule is not None
+    n = round(sc.duration / DT)
+    ref = sc.pitch_ref + sc.schedule.column("dref_p", n)
+    assert ref[0] == pytest.approx(rest) and np.all(np.diff(ref[:1501]) > 0)
+    assert ref[1500] == pytest.approx(0.3) and np.all(ref[1500:4000] == 0.3)
+    for name in FIELDS:  # from the settle on, the plan is unchanged
+        np.testing.assert_array_equal(
+            sc.schedule.column(name, n)[4000:], plain.schedule.column(name, n)[4000:]
+        )

@@ -19,7 +19,7 @@ operating point for ``settle`` s):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -51,6 +51,7 @@ class IdentSpec:
     steps: tuple[float, ...] = (1.0, -1.0, 0.5, -0.5)  # V
     levels: tuple[float, ...] = field(default_factory=tuple)  # staircase set-points, rad
     from_angle: float = 0.0  # release, rad
+    ramp: float = 5.0  # s of the settle over which the set-point ramps up from the rest pose
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready: the spec's entries that matter for its signal, in SI units."""
@@ -85,14 +86,28 @@ def _signal(spec: IdentSpec, n: int, dt: float, reverse: bool) -> tuple[np.ndarr
     return (u[::-1].copy() if reverse else u), extra
 
 
-def ident_scenario(spec: IdentSpec, dt: float) -> Scenario:
-    """The scenario of an identification experiment on a rig of control period ``dt`` (s).
+def ident_scenario(spec: IdentSpec, dt: float, rest: float | None = None) -> Scenario:
+    """The scenario of an identification experiment (see the module) on a rig of control
+    period ``dt`` (s).
+
+    With ``rest`` (the rest pose's pitch, rad) the pitch set-point ramps from it to the
+    experiment's first set-point over the first ``min(ramp, settle / 2)`` s: a step from the
+    lower stop to a set-point high up overshoots, the law's way, into the upper soft limit.
 
     Raises
     ------
     UserError
         For a signal, axis or band it cannot make.
     """
+    scenario = _plan(spec, dt)
+    if rest is None or scenario.schedule is None:
+        return scenario
+    n = round(min(spec.ramp, spec.settle / 2) / dt)
+    return _with_ramp(scenario, scenario.schedule, rest, n, dt)
+
+
+def _plan(spec: IdentSpec, dt: float) -> Scenario:
+    """:func:`ident_scenario` without the ramp."""
     if spec.signal not in SIGNALS:
         raise UserError(f"--signal {spec.signal}: expected one of {', '.join(SIGNALS)}")
     if spec.axis not in ("pitch", "yaw", "both"):
@@ -133,6 +148,21 @@ def _staircase(spec: IdentSpec, dt: float, start: int, info: dict[str, Any]) -> 
     sched = Schedule.sampled({"dref_p": dref}, info, start=start)
     duration = (start + per * len(spec.levels)) * dt
     return Scenario("ident-staircase", base, spec.yaw_ref, duration, schedule=sched)
+
+
+def _with_ramp(scenario: Scenario, sched: Schedule, rest: float, n: int, dt: float) -> Scenario:
+    """``scenario`` with its pitch set-point ramping from ``rest`` (rad) to its own over
+    periods ``0 .. n`` (before the schedule's first row, which comes after the settle)."""
+    first = int(sched.periods[0])
+    n = min(n, first)
+    if n <= 0:
+        return scenario
+    ramp = (rest - scenario.pitch_ref) * (1.0 - np.arange(n + 1) / n)  # 0 at period n
+    head = Schedule.sampled({"dref_p": ramp if n < first else ramp[:-1]}, {})
+    periods = np.concatenate([head.periods, sched.periods])
+    values = np.concatenate([head.values, sched.values])
+    info = {**sched.info, "ramp_s": n * dt, "ramp_from": rest}
+    return replace(scenario, schedule=Schedule(periods, values, info))
 
 
 def _scenario(spec: IdentSpec, pitch_ref: float, sched: Schedule) -> Scenario:
