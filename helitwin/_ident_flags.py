@@ -73,7 +73,7 @@ def ident_flags(p: argparse.ArgumentParser) -> None:
                    help="ident steps: voltage offsets, V (default 1,-1,0.5,-0.5)")  # fmt: skip
     g.add_argument("--levels-deg", type=_numbers, default=None, metavar="DEG,...",
                    help="ident staircase: pitch set-points, deg (default -20 to 20 by 10, "
-                   "up then down)")  # fmt: skip
+                   "up then down; a negative first one takes '=': --levels-deg=-20,0)")  # fmt: skip
     g.add_argument("--from-deg", type=finite_float, default=20.0, metavar="DEG",
                    help="ident release: pitch held before the motors go to 0 V, deg "
                    "(default 20)")  # fmt: skip

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -61,11 +62,13 @@ def _scenario(args: argparse.Namespace, params: Any) -> Any:
         return with_duration(paper_scenario(), args.duration)
     if args.scenario == "disturbance":
         return with_duration(disturbance_scenario(), args.duration)
-    if args.scenario == "ident":
+    pitch0 = None if args.pitch0 is None else math.radians(args.pitch0)
+    if args.scenario == "ident":  # on the twin, --pitch0 starts it there (--settle 0: release)
         from twin.ident.plan import ident_scenario
 
-        return ident_scenario(ident_spec(args), params.control_period, rest=params.pitch_min)
-    pitch0 = None if args.pitch0 is None else math.radians(args.pitch0)
+        rest = params.pitch_min if pitch0 is None else pitch0
+        plan = ident_scenario(ident_spec(args), params.control_period, rest=rest)
+        return plan if pitch0 is None else replace(plan, pitch0=pitch0)
     return step_scenario(
         math.radians(args.pitch_ref),
         math.radians(args.yaw_ref),

@@ -97,3 +97,16 @@ def test_curve_of_a_log_without_levels_is_a_one_line_error(tmp_path, capsys):
     capsys.readouterr()
     line = one_error_line(capsys, ["curve", str(out / "log.csv")])
     assert "steady levels" in line
+
+
+def test_a_free_release_on_the_twin_starts_at_pitch0_at_zero_volts(tmp_path):
+    out = tmp_path / "release"
+    argv = ["run", "ident", "--signal", "release", "--settle", "0", "--pitch0", "20",
+            "--duration", "3", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    log = read_log(out / "log.csv")
+    p = load_rig().params
+    assert abs(np.degrees(log["pitch"][0]) - 20.0) < 0.1
+    assert np.all(log["v_pitch"] == 0.0) and np.all(log["v_yaw"] == 0.0)
+    # it falls onto the lower stop (the rest pose)
+    assert abs(log["pitch_true"][-1] - p.pitch_min) < np.radians(1.0)
