@@ -44,3 +44,22 @@ def test_a_fault_during_an_ident_run_ends_at_zero_volts(tmp_path, rig):
     log = read_log(tmp_path / "rig" / "log.csv")
     assert log.metadata["status"].startswith("fault") and log.metadata["motors_disabled"]
     assert math.degrees(log["pitch"].max()) > math.degrees(rig.params.pitch_max) - 4.0
+
+
+def test_an_ident_run_through_the_serial_emulator_ends_at_zero_volts(tmp_path, emulator, capsys):
+    """The whole path: CLI, serial protocol, emulated firmware; the schedule per rig tick."""
+    from helitwin.cli import main
+
+    emu = emulator("--transport", "serial")
+    out = tmp_path / "run"
+    argv = ["run", "ident", "--signal", "steps", "--steps-v", "2,-2", "--hold", "0.5",
+            "--settle", "1", "--duration", "1", "--rig", f"serial:{emu.device}",
+            "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    log = read_log(out / "log.csv")
+    assert log.metadata["status"] == "complete" and log.metadata["motors_disabled"]
+    exc = log["v_exc_pitch"]
+    # by tick count: 0 for the first second, then 2 V, then -2 V (ticks caught up count too)
+    runs = exc[np.r_[0, np.flatnonzero(np.diff(exc)) + 1]]  # each run's value, in order
+    assert runs.tolist() == [0.0, 2.0, -2.0]
+    assert "wrote" in capsys.readouterr().out
