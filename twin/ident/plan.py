@@ -55,7 +55,7 @@ class IdentSpec:
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready: the spec's entries that matter for its signal, in SI units."""
-        keep = {"signal", "pitch_ref", "yaw_ref", "seed", "settle", "duration"}
+        keep = {"pitch_ref", "yaw_ref", "seed", "settle", "duration"}  # the signal: "type"
         keep |= {
             "prbs": {"amplitude", "band", "clock", "axis"},
             "chirp": {"amplitude", "band", "method", "axis"},
