@@ -3,6 +3,7 @@ schedule is applied per rig tick, logged, and every end -- complete or fault -- 
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -63,3 +64,19 @@ def test_an_ident_run_through_the_serial_emulator_ends_at_zero_volts(tmp_path, e
     runs = exc[np.r_[0, np.flatnonzero(np.diff(exc)) + 1]]  # each run's value, in order
     assert runs.tolist() == [0.0, 2.0, -2.0]
     assert "wrote" in capsys.readouterr().out
+
+
+def test_a_staircase_on_a_rig_logs_its_set_points_and_gives_a_curve(tmp_path, capsys):
+    """The rig's log holds the set-points the schedule gave (the tick's), so the staircase
+    analysis finds the levels; the twin behind the interface has linear propellers."""
+    from helitwin.cli import main
+
+    out = tmp_path / "stair"
+    argv = ["run", "ident", "--signal", "staircase", "--levels-deg=-20,0,-20", "--settle", "6",
+            "--hold", "6", "--rig", "twin", "--out", str(out), "--quiet", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    curves = json.loads(capsys.readouterr().out)["curves"]
+    assert [round(lv["ref_deg"]) for lv in curves["levels"]] == [-20, 0, -20]
+    scale = curves["fits"]["pitch"]["curve_scale_p"]
+    assert abs(scale["value"] - 1.0) <= max(scale["ci95"], 0.005), scale
+    assert (out / "curve.toml").read_text().startswith("[propellers]")
