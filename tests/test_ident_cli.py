@@ -26,6 +26,7 @@ def one_error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_an_ident_log_goes_straight_into_fit(tmp_path, capsys):
     out = tmp_path / "prbs"
     argv = ["run", "ident", "--signal", "prbs", "--settle", "3", "--duration", "6",
