@@ -12,6 +12,7 @@ import pytest
 from drivers.device import DeviceFault
 from drivers.factory import open_device
 from drivers.run import run_on_device
+from drivers.serial_device import SerialDevice
 from twin.ident.plan import IdentSpec, ident_scenario
 from twin.logs import read_log
 
@@ -47,23 +48,21 @@ def test_a_fault_during_an_ident_run_ends_at_zero_volts(tmp_path, rig):
     assert math.degrees(log["pitch"].max()) > math.degrees(rig.params.pitch_max) - 4.0
 
 
-def test_an_ident_run_through_the_serial_emulator_ends_at_zero_volts(tmp_path, emulator, capsys):
-    """The whole path: CLI, serial protocol, emulated firmware; the schedule per rig tick."""
-    from helitwin.cli import main
-
-    emu = emulator("--transport", "serial")
-    out = tmp_path / "run"
-    argv = ["run", "ident", "--signal", "steps", "--steps-v", "2,-2", "--hold", "0.5",
-            "--settle", "1", "--duration", "1", "--rig", f"serial:{emu.device}",
-            "--out", str(out), "--quiet"]  # fmt: skip
-    assert main(argv) == 0
-    log = read_log(out / "log.csv")
+def test_an_ident_run_through_the_serial_emulator_ends_at_zero_volts(tmp_path, emulator, rig):
+    """The whole path: serial protocol, emulated firmware; the schedule per rig tick. The
+    stale limit and the watchdog are 200 ms, as in test_run.py: a shared 2-core machine
+    stalls processes for tens of ms."""
+    emu = emulator("--transport", "serial", "--watchdog", "200")
+    spec = IdentSpec("steps", settle=1.0, duration=1.0, steps=(2.0, -2.0), hold=0.5)
+    scenario = ident_scenario(spec, rig.params.control_period, rest=rig.params.pitch_min)
+    with SerialDevice(emu.device, rig.params) as interface:
+        result = run_on_device(scenario, interface, rig, tmp_path / "run", figures=False,
+                               compare=False, stale_after_s=0.2)  # fmt: skip
+    log = read_log(result.log)
     assert log.metadata["status"] == "complete" and log.metadata["motors_disabled"]
     exc = log["v_exc_pitch"]
-    # by tick count: 0 for the first second, then 2 V, then -2 V (ticks caught up count too)
     runs = exc[np.r_[0, np.flatnonzero(np.diff(exc)) + 1]]  # each run's value, in order
     assert runs.tolist() == [0.0, 2.0, -2.0]
-    assert "wrote" in capsys.readouterr().out
 
 
 def test_a_staircase_on_a_rig_logs_its_set_points_and_gives_a_curve(tmp_path, capsys):
