@@ -30,6 +30,7 @@ from twin.loops.period import RUN_EXTRA_COLUMNS
 from twin.metrics import axis_metrics
 from twin.rig import Rig, RigParams, load_rig
 from twin.scenario import Scenario
+from twin.schedule import Schedule
 from twin.sim import Twin
 
 OnProgress = Callable[[float], None] | None  # called with the fraction done
@@ -48,8 +49,10 @@ __all__ = [
 
 
 Loop = Callable[
-    [Twin, Law, float, float, int, PiecewiseConstant | None, PackedRows | None, OnProgress], None
-]
+    [Twin, Law, float, float, int, PiecewiseConstant | None, PackedRows | None, OnProgress,
+     Schedule | None],
+    None,
+]  # fmt: skip
 """A way to run ``n`` periods of a reset twin and law: :func:`twin.loops.single.simulate`, or
 the reference :func:`twin.loops.reference.simulate_stepwise` (the same parameters)."""
 
@@ -106,7 +109,7 @@ def simulate(
     n = round(scenario.duration / twin.dt)
     loop(
         twin, controller, scenario.pitch_ref, scenario.yaw_ref, n, scenario.disturbance, log,
-        progress,
+        progress, scenario.schedule,
     )  # fmt: skip
 
 
