@@ -32,7 +32,7 @@ drop_stale_caches(
     [_HERE / "heli_kernel.py", _HERE / "law.py", _HERE / "kernels.py", _HERE / "lqr_kernel.py"]
 )
 
-__all__ = ["PARAMS", "STATE", "clamp", "heli_update", "rate_step"]
+__all__ = ["PARAMS", "STATE", "clamp", "heli_reset", "heli_update", "rate_step"]
 
 PARAMS: tuple[str, ...] = (
     "law",  # controllers.law.law_id("paper")
@@ -106,6 +106,24 @@ _S_TORQUE_P = STATE.index("torque_p")
 _S_TORQUE_Y = STATE.index("torque_y")
 _S_SAT_P = STATE.index("sat_p")
 _S_SAT_Y = STATE.index("sat_y")
+
+
+def heli_reset(
+    p: np.ndarray, s: np.ndarray, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
+) -> None:
+    """Start the law over at the measured angles (rad): integrals, outputs and flags zero,
+    derivative filters at rest on the angles (rates 0), prefilters at ``pitch_ref``/``yaw_ref``.
+
+    The one reset of the paper's law: :meth:`controllers.HeliController.reset` and a rig's
+    firmware running the law (:mod:`drivers.firmware`) call it.
+    """
+    s[:] = 0.0
+    # DerivativeFilter.reset: the filter at rest on a constant input (output 0).
+    fg = float(p[_P_FG])
+    s[_S_FP1] = s[_S_FP2] = -fg * float(pitch)
+    s[_S_FY1] = s[_S_FY2] = -fg * float(yaw)
+    s[_S_REF_P] = float(pitch_ref)
+    s[_S_REF_Y] = float(yaw_ref)
 
 
 @numba.njit(cache=True, nogil=True)

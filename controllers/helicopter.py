@@ -36,12 +36,9 @@ from controllers.derivative_filter import (
     DerivativeFilter,
 )
 from controllers.design import HeliGains
-from controllers.heli_kernel import PARAMS, STATE, heli_update
+from controllers.heli_kernel import PARAMS, STATE, heli_reset, heli_update
 from controllers.law import ArrayLaw, law_id
 
-_P_FG = PARAMS.index("fg")
-_S_FP1, _S_FP2 = STATE.index("fp1"), STATE.index("fp2")
-_S_FY1, _S_FY2 = STATE.index("fy1"), STATE.index("fy2")
 _S_REF_P, _S_REF_Y = STATE.index("ref_p"), STATE.index("ref_y")
 _S_Z1, _S_Z2 = STATE.index("z1"), STATE.index("z2")
 _S_RATE_P, _S_RATE_Y = STATE.index("rate_p"), STATE.index("rate_y")
@@ -292,16 +289,14 @@ class HeliController(ArrayLaw):
             starts at the measured angle, so a prefiltered reference moves smoothly from
             where the helicopter is.
         """
-        pitch = float(pitch)
-        yaw = float(yaw)
-        s = self._s
-        s[:] = 0.0  # integrals, last rates and torques, saturation flags
-        # DerivativeFilter.reset: the filter at rest on a constant input (output 0).
-        fg = float(self._p[_P_FG])
-        s[_S_FP1] = s[_S_FP2] = -fg * pitch
-        s[_S_FY1] = s[_S_FY2] = -fg * yaw
-        s[_S_REF_P] = pitch if pitch_ref is None else float(pitch_ref)
-        s[_S_REF_Y] = yaw if yaw_ref is None else float(yaw_ref)
+        heli_reset(
+            self._p,
+            self._s,
+            pitch,
+            yaw,
+            pitch if pitch_ref is None else pitch_ref,
+            yaw if yaw_ref is None else yaw_ref,
+        )
 
     def update(
         self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float

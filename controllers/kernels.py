@@ -1,4 +1,4 @@
-"""One compiled entry point for every control law: :func:`law_step`.
+"""One compiled entry point for every control law: :func:`law_step` (and its reset).
 
 The loops (:mod:`twin.loops`) and the rig loop call :func:`law_step` with a law's arrays
 (:class:`controllers.law.Law`); the law's id, ``params[0]``, picks its compiled step. The
@@ -13,14 +13,40 @@ import math
 import numba
 import numpy as np
 
-from controllers.heli_kernel import heli_update
-from controllers.law import law_id
-from controllers.lqr_kernel import lqr_update
+from controllers import heli_kernel, lqr_kernel
+from controllers.heli_kernel import heli_reset, heli_update
+from controllers.law import LAWS, law_id
+from controllers.lqr_kernel import lqr_reset, lqr_update
 
-__all__ = ["law_step"]
+__all__ = ["LAW_SIZES", "law_reset", "law_step"]
 
 _PAPER = law_id("paper")
 _LQR = law_id("lqr")
+
+LAW_SIZES: dict[str, tuple[int, int]] = {
+    "paper": (len(heli_kernel.PARAMS), len(heli_kernel.STATE)),
+    "lqr": (len(lqr_kernel.PARAMS), len(lqr_kernel.STATE)),
+}
+"""``(len(params), len(state))`` of each law of :data:`controllers.law.LAWS`: what a rig that
+is sent a law's ``params`` checks them against and allocates its ``state`` by."""
+assert tuple(LAW_SIZES) == LAWS
+
+
+def law_reset(p: np.ndarray, s: np.ndarray, pitch: float, yaw: float) -> None:
+    """Start the law whose id is ``p[0]`` over at the measured angles (rad), as its class's
+    ``reset(pitch, yaw)`` does (prefilters, if any, start at the angles).
+
+    Raises
+    ------
+    ValueError
+        ``p[0]`` is not a law's id.
+    """
+    if p[0] == _PAPER:
+        heli_reset(p, s, pitch, yaw, pitch, yaw)
+    elif p[0] == _LQR:
+        lqr_reset(p, s, pitch, yaw)
+    else:
+        raise ValueError(f"unknown law id {p[0]!r}; the laws are {', '.join(LAWS)}")
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

@@ -22,13 +22,10 @@ from controllers.derivative_filter import (
     DerivativeFilter,
 )
 from controllers.law import ArrayLaw, law_id
-from controllers.lqr_kernel import GAIN_NAMES, PARAMS, STATE, lqr_update
+from controllers.lqr_kernel import GAIN_NAMES, PARAMS, STATE, lqr_reset, lqr_update
 
 __all__ = ["LqrController", "LqrControllerConfig"]
 
-_P_FG = PARAMS.index("fg")
-_S_FP1, _S_FP2 = STATE.index("fp1"), STATE.index("fp2")
-_S_FY1, _S_FY2 = STATE.index("fy1"), STATE.index("fy2")
 _S_Z1, _S_Z2 = STATE.index("z1"), STATE.index("z2")
 _SINGULAR_RTOL = 1e-9  # |det| below this times the squared Frobenius norm counts as singular
 
@@ -203,11 +200,7 @@ class LqrController(ArrayLaw):
 
     def reset(self, pitch: float, yaw: float) -> None:
         """Start over at the measured angles (rad): zero integrals, filters at rest."""
-        s = self._s
-        s[:] = 0.0
-        fg = float(self._p[_P_FG])
-        s[_S_FP1] = s[_S_FP2] = -fg * float(pitch)
-        s[_S_FY1] = s[_S_FY2] = -fg * float(yaw)
+        lqr_reset(self._p, self._s, pitch, yaw)
 
     def update(
         self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float

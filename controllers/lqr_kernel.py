@@ -33,7 +33,7 @@ from controllers.law import OUTPUTS
 # holds this module (one digest per folder: controllers.compiled keeps its stamp in the first
 # source's __pycache__, so a second list in this folder would overwrite the first's stamp).
 
-__all__ = ["GAIN_NAMES", "PARAMS", "STATE", "lqr_update"]
+__all__ = ["GAIN_NAMES", "PARAMS", "STATE", "lqr_reset", "lqr_update"]
 
 GAIN_NAMES: tuple[str, ...] = tuple(f"k{i}{j}" for i in (1, 2) for j in range(1, 7))
 """``K`` row by row: ``k1j`` the pitch voltage's gain on state ``j``, ``k2j`` the yaw's."""
@@ -91,6 +91,16 @@ _S_TORQUE_P = STATE.index("torque_p")
 _S_TORQUE_Y = STATE.index("torque_y")
 _S_SAT_P = STATE.index("sat_p")
 _S_SAT_Y = STATE.index("sat_y")
+
+
+def lqr_reset(p: np.ndarray, s: np.ndarray, pitch: float, yaw: float) -> None:
+    """Start the law over at the measured angles (rad): integrals, outputs and flags zero,
+    derivative filters at rest on the angles (rates 0). The one reset of the LQR+I
+    (:meth:`controllers.lqr_controller.LqrController.reset`, a rig's firmware)."""
+    s[:] = 0.0
+    fg = float(p[_P_FG])
+    s[_S_FP1] = s[_S_FP2] = -fg * float(pitch)
+    s[_S_FY1] = s[_S_FY2] = -fg * float(yaw)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
