@@ -27,12 +27,21 @@ from dataclasses import asdict, dataclass
 from cobs import cobs
 
 from drivers.messages import (
+    CHUNK_BYTES,
     ClearFaults,
     Command,
+    ControlTelemetry,
     Estop,
     Heartbeat,
+    LawChunk,
+    LawCommit,
+    LawLoadAck,
+    LawLoadBegin,
+    LoadResult,
     Message,
+    Reference,
     Telemetry,
+    VoltageOffset,
 )
 
 __all__ = [
@@ -40,9 +49,16 @@ __all__ = [
     "MAX_ENCODED_LENGTH",
     "TYPE_CLEAR_FAULTS",
     "TYPE_COMMAND",
+    "TYPE_CONTROL_TELEMETRY",
     "TYPE_ESTOP",
     "TYPE_HEARTBEAT",
+    "TYPE_LAW_ACK",
+    "TYPE_LAW_BEGIN",
+    "TYPE_LAW_CHUNK",
+    "TYPE_LAW_COMMIT",
+    "TYPE_REFERENCE",
     "TYPE_TELEMETRY",
+    "TYPE_VOLTAGE_OFFSET",
     "DecoderStats",
     "FrameDecoder",
     "crc16",
@@ -55,23 +71,44 @@ TYPE_ESTOP = 0x02  # host -> rig
 TYPE_TELEMETRY = 0x09  # rig -> host
 TYPE_COMMAND = 0x0E  # host -> rig
 TYPE_CLEAR_FAULTS = 0x18  # host -> rig
+# The controller on the rig (PROTOCOL.md, "On-rig control"); the CAN command ids again
+TYPE_LAW_BEGIN = 0x0C  # host -> rig
+TYPE_REFERENCE = 0x0D  # host -> rig
+TYPE_LAW_CHUNK = 0x10  # host -> rig
+TYPE_LAW_COMMIT = 0x11  # host -> rig
+TYPE_LAW_ACK = 0x12  # rig -> host
+TYPE_VOLTAGE_OFFSET = 0x13  # host -> rig
+TYPE_CONTROL_TELEMETRY = 0x14  # rig -> host
 
 _HEADER = struct.Struct("<BH")  # type, seq
 _CRC = struct.Struct(">H")
 _COMMAND = struct.Struct("<hhB")  # v_pitch mV, v_yaw mV, flags (bit 0 enable)
 _TELEMETRY = struct.Struct("<IiiBB")  # tick, pitch counts, yaw counts, status, faults
 _HEARTBEAT = struct.Struct("<BBHHBB")  # state, faults, last cmd seq, rx errors, decim., version
+# On-rig control: the same integers as on CAN (urad, mV, us), wider tick
+_STRUCTS = {
+    TYPE_LAW_BEGIN: struct.Struct("<BH"),  # law id, count
+    TYPE_REFERENCE: struct.Struct("<ii"),  # pitch_ref, yaw_ref, urad
+    TYPE_LAW_CHUNK: struct.Struct(f"<H{CHUNK_BYTES}s"),  # index, image bytes
+    TYPE_LAW_COMMIT: struct.Struct("<HI"),  # count, CRC-32
+    TYPE_LAW_ACK: struct.Struct("<BBHI"),  # result, law id, count, CRC-32
+    TYPE_VOLTAGE_OFFSET: struct.Struct("<hh"),  # v_pitch, v_yaw, mV
+    TYPE_CONTROL_TELEMETRY: struct.Struct("<Ihhh"),  # tick, v_pitch mV, v_yaw mV, error us
+}
 BODY_LENGTHS = {
     TYPE_HEARTBEAT: _HEARTBEAT.size,
     TYPE_ESTOP: 0,
     TYPE_TELEMETRY: _TELEMETRY.size,
     TYPE_COMMAND: _COMMAND.size,
     TYPE_CLEAR_FAULTS: 0,
+    **{kind: s.size for kind, s in _STRUCTS.items()},
 }
 _MAX_PAYLOAD = _HEADER.size + max(BODY_LENGTHS.values()) + _CRC.size
 MAX_ENCODED_LENGTH = _MAX_PAYLOAD + _MAX_PAYLOAD // 254 + 1  # COBS overhead, without the 0x00
 _MV_PER_V = 1000
 _INT16_MIN, _INT16_MAX = -32768, 32767
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
+_URAD_PER_RAD = 1_000_000
 _ENABLE_BIT = 0x01
 
 
@@ -82,6 +119,64 @@ def crc16(data: bytes) -> int:
 
 def _mv(v: float) -> int:
     return max(_INT16_MIN, min(_INT16_MAX, round(v * _MV_PER_V)))
+
+
+def _urad(x: float) -> int:
+    return max(_INT32_MIN, min(_INT32_MAX, round(x * _URAD_PER_RAD)))
+
+
+def _i16(x: float) -> int:
+    return max(_INT16_MIN, min(_INT16_MAX, round(x)))
+
+
+def _control_body(message: Message) -> tuple[int, bytes] | None:
+    """``(type, body)`` of an on-rig control message, else None."""
+    if isinstance(message, Reference):
+        kind, values = TYPE_REFERENCE, (_urad(message.pitch_ref), _urad(message.yaw_ref))
+    elif isinstance(message, VoltageOffset):
+        kind, values = TYPE_VOLTAGE_OFFSET, (_mv(message.v_pitch), _mv(message.v_yaw))
+    elif isinstance(message, ControlTelemetry):
+        kind = TYPE_CONTROL_TELEMETRY
+        values = (
+            message.tick & 0xFFFFFFFF,
+            _mv(message.v_pitch),
+            _mv(message.v_yaw),
+            _i16(message.period_error_us),
+        )
+    elif isinstance(message, LawLoadBegin):
+        kind, values = TYPE_LAW_BEGIN, (message.law & 0xFF, message.count & 0xFFFF)
+    elif isinstance(message, LawChunk):
+        if len(message.data) != CHUNK_BYTES:
+            raise ValueError(f"a LawChunk carries {CHUNK_BYTES} bytes, got {len(message.data)}")
+        kind, values = TYPE_LAW_CHUNK, (message.index & 0xFFFF, message.data)
+    elif isinstance(message, LawCommit):
+        kind, values = TYPE_LAW_COMMIT, (message.count & 0xFFFF, message.crc32 & 0xFFFFFFFF)
+    elif isinstance(message, LawLoadAck):
+        kind = TYPE_LAW_ACK
+        values = (message.result, message.law & 0xFF, message.count & 0xFFFF, message.crc32)
+    else:
+        return None
+    return kind, _STRUCTS[kind].pack(*values)
+
+
+def _control_message(kind: int, body: bytes) -> Message:
+    """The on-rig control message of a body of the right length (:data:`_STRUCTS`)."""
+    v = _STRUCTS[kind].unpack(body)
+    if kind == TYPE_REFERENCE:
+        return Reference(v[0] / _URAD_PER_RAD, v[1] / _URAD_PER_RAD)
+    if kind == TYPE_VOLTAGE_OFFSET:
+        return VoltageOffset(v[0] / _MV_PER_V, v[1] / _MV_PER_V)
+    if kind == TYPE_CONTROL_TELEMETRY:
+        return ControlTelemetry(v[0], v[1] / _MV_PER_V, v[2] / _MV_PER_V, v[3])
+    if kind == TYPE_LAW_BEGIN:
+        return LawLoadBegin(*v)
+    if kind == TYPE_LAW_CHUNK:
+        return LawChunk(*v)
+    if kind == TYPE_LAW_COMMIT:
+        return LawCommit(*v)
+    if v[0] > max(LoadResult):
+        raise FrameError("bad_value", f"LawLoadAck result {v[0]} is not a LoadResult")
+    return LawLoadAck(*v)
 
 
 def _i32(value: int) -> int:
@@ -128,6 +223,8 @@ def encode(message: Message, seq: int | None = None) -> bytes:
             message.telemetry_decimation,
             message.protocol_version,
         )
+    elif (control := _control_body(message)) is not None:
+        kind, body = control
     elif isinstance(message, Estop):
         kind, body = TYPE_ESTOP, b""
     elif isinstance(message, ClearFaults):
@@ -153,7 +250,7 @@ def decode_payload(payload: bytes) -> tuple[int, Message]:
     Raises
     ------
     FrameError
-        ``kind`` is ``"bad_length"``, ``"bad_crc"`` or ``"unknown_type"``.
+        ``kind`` is ``"bad_length"``, ``"bad_crc"``, ``"unknown_type"`` or ``"bad_value"``.
     """
     n = len(payload)
     if n < _HEADER.size + _CRC.size:
@@ -177,6 +274,8 @@ def decode_payload(payload: bytes) -> tuple[int, Message]:
         return seq, Command(seq, vp / _MV_PER_V, vy / _MV_PER_V, bool(flags & _ENABLE_BIT))
     if kind == TYPE_HEARTBEAT:
         return seq, Heartbeat(*_HEARTBEAT.unpack(body))
+    if kind in _STRUCTS:
+        return seq, _control_message(kind, body)
     if kind == TYPE_ESTOP:
         return seq, Estop()
     return seq, ClearFaults()
@@ -191,6 +290,7 @@ class DecoderStats:
     bad_crc: int = 0  # CRC mismatch
     bad_length: int = 0  # too short, wrong body length, or no delimiter within the max length
     unknown_type: int = 0  # valid CRC, unknown type byte
+    bad_value: int = 0  # valid CRC and length, a field out of its range
     seq_gaps: int = 0  # times the sequence number jumped (frames lost or reordered)
     frames_missed: int = 0  # frames the jumps skipped over (sum of gap sizes)
     skipped_bytes: int = 0  # bytes discarded while waiting for the first delimiter
@@ -198,7 +298,7 @@ class DecoderStats:
     @property
     def bad_frames(self) -> int:
         """All frames dropped as invalid."""
-        return self.bad_cobs + self.bad_crc + self.bad_length + self.unknown_type
+        return self.bad_cobs + self.bad_crc + self.bad_length + self.unknown_type + self.bad_value
 
     def as_dict(self) -> dict[str, int]:
         """The counters, and ``bad_frames``."""
