@@ -12,10 +12,11 @@ its master side, so the real driver stack talks to the slave device as to hardwa
 
 Each tick of ``twin.dt`` (1 ms): the host's bytes are read and decoded, the firmware
 (:mod:`drivers.firmware`: watchdog, e-stop, clamp) turns the newest command into voltages,
-:meth:`twin.sim.Twin.step` advances the physics one period, and every ``telemetry_decimation``
-ticks a telemetry frame goes out (a heartbeat every 100 ms). Ticks are paced to the wall
-clock; a late tick is caught up (counted in ``late_ticks``), never skipped, so the rig clock
-(``tick * dt``) stays the simulated time.
+:meth:`twin.sim.Twin.step` advances the physics one period, the firmware's own controller
+runs on the new counts if the host loaded one and streams references (on-rig control), and
+every ``telemetry_decimation`` ticks a telemetry frame goes out (a heartbeat every 100 ms).
+Ticks are paced to the wall clock; a late tick is caught up (counted in ``late_ticks``), never
+skipped, so the rig clock (``tick * dt``) stays the simulated time.
 
 Fault injection (:class:`LinkFaults`) acts on frames in both directions: drops, corruption
 (serial: one flipped bit, which the CRC catches; slcan: one character of the line replaced
@@ -43,6 +44,7 @@ from drivers import can_protocol, serial_protocol
 from drivers.firmware import COMMAND_TIMEOUT_S, HEARTBEAT_RATE_HZ, Firmware
 from drivers.lawicel import SlcanDevice, SlcanFrame, format_frame
 from drivers.messages import TICK_S, DeviceState, Message
+from twin.calibration import EncoderCalibration
 from twin.errors import UserError
 from twin.sim import Twin
 
@@ -117,6 +119,7 @@ class EmulatorStats:
     rx_errors: int = 0  # frames from the host that did not decode (incl. corrupted_rx)
     tx_overflow_bytes: int = 0  # bytes dropped because the host did not read them
     watchdog_trips: int = 0
+    control_ticks: int = 0  # ticks the rig's own controller ran (on-rig control)
     ended: str = ""
 
     def as_dict(self) -> dict[str, int | str]:
@@ -239,6 +242,7 @@ class Emulator:
             p.v_yaw_max,
             command_timeout_s=command_timeout_s,
             telemetry_decimation=self.decimation,
+            calibration=EncoderCalibration.from_params(p),
         )
         self._link: _SerialLink | _SlcanLink = (
             _SlcanLink(node_id) if transport == "slcan" else _SerialLink()
@@ -338,11 +342,19 @@ class Emulator:
                     self.twin.step(vp, vy)
                     tick += 1
                     self.stats.ticks += 1
+                    pc, yc = self.twin.counts()
+                    # The rig's own law at the new tick, late by the emulator's delay past it
+                    late = time.monotonic() - (t0 + (tick - start_tick) * dt)
+                    control = fw.control(tick, pc, yc, late)
+                    self.stats.control_ticks += control is not None
                     if tick % self.decimation == 0:
-                        pc, yc = self.twin.counts()
+                        if control is not None:  # first: the host pairs it with the next
+                            self._send(control, now)
                         self._send(fw.telemetry(tick, pc, yc), now)
                     if tick % heartbeat_ticks == 0:
                         self._send(fw.heartbeat(), now)
+                for reply in fw.replies():
+                    self._send(reply, now)
                 self._pump_tx(now)
         finally:
             if self.stats.ended.startswith("disconnected"):

@@ -11,21 +11,47 @@ it, so the twin and the real rig refuse the same things. State machine::
 
 In IDLE and FAULT the motors get 0 V; in ENABLED the last command's voltages, clamped to the
 rig's limits (``Status.CLAMPED`` says so).
+
+The controller on the rig (PROTOCOL.md, "On-rig control"): a law loaded while not enabled
+(:class:`drivers.upload.LawAssembler`; the answer is a :class:`LawLoadAck` in
+:meth:`Firmware.replies`) runs once a :class:`Reference` arrives while ENABLED
+(``Status.ON_RIG``): :meth:`Firmware.control`, at every tick, turns the rig's own encoder
+counts into angles, steps the law with the last streamed set-points through the twin's own
+compiled :func:`twin.loops.period.command` (the same law and clip the twin and the host loop
+run), adds the streamed :class:`VoltageOffset` and clamps. References feed the watchdog as
+Commands do; a Command with enable set takes the motors back from the law; a law whose
+voltage is NaN latches ``Fault.LAW``.
 """
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
+from controllers.heli_kernel import clamp
+from controllers.kernels import LAW_SIZES, law_reset
+from controllers.law import LAWS
 from drivers.messages import (
     ClearFaults,
     Command,
+    ControlTelemetry,
     DeviceState,
     Estop,
     Fault,
     Heartbeat,
+    LawChunk,
+    LawCommit,
+    LawLoadBegin,
     Message,
+    Reference,
     Status,
     Telemetry,
+    VoltageOffset,
 )
+from drivers.upload import LawAssembler
+from twin.calibration import EncoderCalibration
+from twin.loops.period import command
 
 __all__ = ["COMMAND_TIMEOUT_S", "HEARTBEAT_RATE_HZ", "Firmware"]
 
@@ -44,6 +70,9 @@ class Firmware:
         Watchdog period (s).
     telemetry_decimation
         Telemetry is sent every this many ticks (reported in the heartbeat).
+    calibration
+        The rig's encoders (counts to rad) for its own controller; None: the rig takes no
+        References (they do not feed the watchdog).
     """
 
     def __init__(
@@ -53,6 +82,7 @@ class Firmware:
         *,
         command_timeout_s: float = COMMAND_TIMEOUT_S,
         telemetry_decimation: int = 1,
+        calibration: EncoderCalibration | None = None,
     ) -> None:
         if telemetry_decimation < 1:
             raise ValueError(f"telemetry decimation must be >= 1, got {telemetry_decimation}")
@@ -68,6 +98,17 @@ class Firmware:
         self.last_command_seq = 0
         self._last_command_s: float | None = None
         self._v = (0.0, 0.0)
+        self.calibration = calibration
+        self.law = LawAssembler()
+        self.on_rig = False  # the loaded law drives the motors
+        self.references_refused = 0  # References with no law loaded or while not enabled
+        self._start = False  # reset the law at the next control()
+        self._refs = (0.0, 0.0)
+        self._offset = (0.0, 0.0)
+        self._state = np.zeros(0)
+        self._replies: list[Message] = []
+        if calibration is not None:  # load the compiled law now, not at the first tick
+            command(np.full(1, -1.0), self._state, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0)
 
     # -- inputs ------------------------------------------------------------------------------
     def receive(self, message: Message, now_s: float) -> None:
@@ -81,8 +122,65 @@ class Firmware:
                 self.state = DeviceState.IDLE
             self.faults = Fault(0)
             self._v = (0.0, 0.0)
+        elif isinstance(message, Reference):
+            self._reference(message, now_s)
+        elif isinstance(message, VoltageOffset):
+            self._offset = (message.v_pitch, message.v_yaw)
+        elif isinstance(message, LawLoadBegin):
+            self.law.begin(message)
+        elif isinstance(message, LawChunk):
+            self.rx_errors += not self.law.chunk(message)
+        elif isinstance(message, LawCommit):
+            enabled = self.state == DeviceState.ENABLED
+            self._replies.append(self.law.commit(message, enabled))
         else:  # a rig-to-host message sent to the rig: a host bug or a loopback
             self.rx_errors += 1
+
+    def replies(self) -> list[Message]:
+        """Answers to send the host (:class:`LawLoadAck`), oldest first; emptied here."""
+        out, self._replies = self._replies, []
+        return out
+
+    def _reference(self, ref: Reference, now_s: float) -> None:
+        if self.state != DeviceState.ENABLED or self.law.params is None or not self.calibration:
+            self.references_refused += 1
+            return
+        self._last_command_s = now_s
+        self._refs = (ref.pitch_ref, ref.yaw_ref)
+        if not self.on_rig:
+            self.on_rig = self._start = True
+            self._offset = (0.0, 0.0)
+
+    def control(
+        self, tick: int, pitch_counts: int, yaw_counts: int, late_s: float = 0.0
+    ) -> ControlTelemetry | None:
+        """Run the loaded law on the encoders' counts of ``tick``: its voltages are applied
+        from that tick on (:meth:`tick`). None unless the law drives the motors.
+
+        ``late_s`` is how late (s, rig clock) this runs after the tick's due time; it goes
+        to the host in the :class:`ControlTelemetry`.
+        """
+        p = self.law.params
+        if not self.on_rig or self.state != DeviceState.ENABLED or p is None:
+            return None
+        assert self.calibration is not None  # no References are taken without it
+        pitch, yaw = self.calibration.angles(pitch_counts, yaw_counts)
+        if self._start:
+            self._start = False
+            self._state = np.zeros(LAW_SIZES[LAWS[int(p[0])]][1])
+            law_reset(p, self._state, pitch, yaw)
+        vp, vy = command(p, self._state, pitch, yaw, *self._refs, self.v_pitch_max, self.v_yaw_max)[
+            :2
+        ]
+        vp += self._offset[0]
+        vy += self._offset[1]
+        if math.isnan(vp) or math.isnan(vy):
+            self._fault(Fault.LAW)
+            return None
+        vpc, vyc = clamp(vp, self.v_pitch_max), clamp(vy, self.v_yaw_max)
+        self.clamped = vpc != vp or vyc != vy
+        self._v = (vpc, vyc)
+        return ControlTelemetry(tick, vpc, vyc, round(late_s * 1e6))
 
     def bad_frame(self) -> None:
         """Count a frame that did not decode (it does not feed the watchdog)."""
@@ -94,6 +192,7 @@ class Firmware:
         self._last_command_s = now_s
         if self.state == DeviceState.FAULT:
             return
+        self.on_rig = False  # a Command, either way, takes the motors from the rig's law
         if not cmd.enable:
             self.state = DeviceState.IDLE
             self._v = (0.0, 0.0)
@@ -106,6 +205,7 @@ class Firmware:
         self._v = (vp, vy)
 
     def _fault(self, fault: Fault) -> None:
+        self.on_rig = False
         self.faults |= fault
         self.state = DeviceState.FAULT
         self._v = (0.0, 0.0)
@@ -127,6 +227,8 @@ class Firmware:
             s |= Status.ENABLED
         if self.clamped and self.state == DeviceState.ENABLED:
             s |= Status.CLAMPED
+        if self.on_rig and self.state == DeviceState.ENABLED:
+            s |= Status.ON_RIG
         return s
 
     def telemetry(self, tick: int, pitch_counts: int, yaw_counts: int) -> Telemetry:

@@ -55,8 +55,13 @@ class TwinDevice(Device):
             raise ValueError(f"the rig clock ticks at {TICK_S} s, the twin at {self.twin.dt} s")
         self.realtime = realtime
         self.firmware = Firmware(
-            self.params.v_pitch_max, self.params.v_yaw_max, command_timeout_s=command_timeout_s
+            self.params.v_pitch_max,
+            self.params.v_yaw_max,
+            command_timeout_s=command_timeout_s,
+            calibration=self.calibration,
         )
+        self._replies: list[Message] = []  # the firmware's answers not yet received
+        self._control: Message | None = None  # the newest tick's ControlTelemetry
         self._tick = 0
         self._t0 = 0.0  # wall clock (monotonic, s) of tick 0 in realtime mode
 
@@ -74,12 +79,17 @@ class TwinDevice(Device):
 
     def _send(self, message: Message) -> None:
         self.firmware.receive(message, self._tick * TICK_S)
+        self._replies += self.firmware.replies()
 
     def _step(self) -> None:
         fw = self.firmware
         vp, vy = fw.tick(self._tick * TICK_S)
         self.twin.step(vp, vy)
         self._tick += 1
+        pc, yc = self.twin.counts()
+        late = time.monotonic() - (self._t0 + self._tick * TICK_S) if self.realtime else 0.0
+        control = fw.control(self._tick, pc, yc, late)
+        self._control = control
 
     def _receive(self, timeout: float) -> list[Message]:
         if not self.realtime:
@@ -100,4 +110,7 @@ class TwinDevice(Device):
             while self._tick < due:
                 self._step()
         pc, yc = self.twin.counts()
-        return [self.firmware.telemetry(self._tick, pc, yc)]
+        out, self._replies = self._replies, []
+        if self._control is not None:
+            out.append(self._control)
+        return [*out, self.firmware.telemetry(self._tick, pc, yc)]

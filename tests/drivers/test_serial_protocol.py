@@ -2,11 +2,26 @@
 
 import struct
 
+from cobs import cobs
 from hypothesis import given
 from hypothesis import strategies as st
 
 from drivers import serial_protocol as sp
-from drivers.messages import ClearFaults, Command, Estop, Heartbeat, Telemetry
+from drivers.messages import (
+    ClearFaults,
+    Command,
+    ControlTelemetry,
+    Estop,
+    Heartbeat,
+    LawChunk,
+    LawCommit,
+    LawLoadAck,
+    LawLoadBegin,
+    LoadResult,
+    Reference,
+    Telemetry,
+    VoltageOffset,
+)
 
 
 def crc16_xmodem_bitwise(data: bytes) -> int:
@@ -61,11 +76,11 @@ def test_telemetry_golden_frame():
 
 
 def test_heartbeat_golden_frame():
-    # type 01, seq 0005, state 01, faults 00, last cmd 0007, rx errors 0003, decim 01, ver 01
-    payload = bytes.fromhex("01 0500 01 00 0700 0300 01 01")
-    assert crc16_xmodem_bitwise(payload) == 0x2D67
-    expected = bytes.fromhex("03 0105 02 01 02 07 02 03 05 0101 2d67 00")
-    assert sp.encode(Heartbeat(1, 0, 7, 3, 1), seq=5) == expected
+    # type 01, seq 0005, state 01, faults 00, last cmd 0007, rx errors 0003, decim 01, ver 02
+    payload = bytes.fromhex("01 0500 01 00 0700 0300 01 02")
+    assert crc16_xmodem_bitwise(payload) == 0x1D04
+    expected = bytes.fromhex("03 0105 02 01 02 07 02 03 05 0102 1d04 00")
+    assert sp.encode(Heartbeat(1, 0, 7, 3, 1, 2), seq=5) == expected
 
 
 def test_decoder_reads_golden_frames():
@@ -146,3 +161,66 @@ def test_valid_frames_after_garbage_are_decoded(garbage, msgs, chunk):
     for i in range(0, len(stream), chunk):
         got += d.feed(stream[i : i + chunk])
     assert [m for _, m in got[-len(msgs) :]] == msgs
+
+
+# -- on-rig control (PROTOCOL.md, "On-rig control") ----------------------------------------
+def _golden(payload_hex: str) -> bytes:
+    """A payload with its CRC (computed bitwise here), COBS-encoded by the library."""
+    payload = bytes.fromhex(payload_hex)
+    return cobs.encode(payload + struct.pack(">H", crc16_xmodem_bitwise(payload))) + b"\x00"
+
+
+def test_reference_golden_golden():
+    # type 0d, seq 0005, pitch 0.5 rad = 500000 urad = 0x0007A120, yaw -1.25 rad = 0xFFECED30;
+    # COBS by hand (the CRC has no zero byte): [0d 05] 00 -> 03 0d 05, [20 a1 07] 00 ->
+    # 04 20 a1 07, [30 ed ec ff crc crc] -> 07 30 ed ec ff crc crc
+    payload = bytes.fromhex("0d 0500 20a10700 30edecff")
+    crc = crc16_xmodem_bitwise(payload)
+    expected = bytes.fromhex("03 0d 05 04 20 a1 07 07 30 ed ec ff") + struct.pack(">H", crc)
+    assert sp.encode(Reference(0.5, -1.25), seq=5) == expected + b"\x00"
+
+
+def test_law_load_golden_frames():
+    assert sp.encode(LawLoadBegin(1, 33), seq=1) == _golden("0c 0100 01 2100")
+    chunk = LawChunk(2, bytes.fromhex("0102030405ff"))
+    assert sp.encode(chunk, seq=2) == _golden("10 0200 0200 0102030405ff")
+    assert sp.encode(LawCommit(33, 0x12345678), seq=3) == _golden("11 0300 2100 78563412")
+    ack = LawLoadAck(int(LoadResult.NOT_FINITE), 0, 30, 0xDEADBEEF)
+    assert sp.encode(ack, seq=4) == _golden("12 0400 06 00 1e00 efbeadde")
+
+
+def test_offset_and_control_telemetry_golden_frames():
+    assert sp.encode(VoltageOffset(12.5, -3.8), seq=6) == _golden("13 0600 d430 28f1")
+    ct = ControlTelemetry(70000, 12.5, -3.8, -45)  # tick 70000 = 0x00011170, error 0xFFD3
+    assert sp.encode(ct, seq=7) == _golden("14 0700 70110100 d430 28f1 d3ff")
+
+
+def test_decoder_reads_on_rig_frames_and_refuses_a_bad_ack():
+    msgs = [
+        Reference(0.5, -1.25),
+        LawLoadBegin(0, 30),
+        LawChunk(0, bytes(6)),
+        LawCommit(30, 7),
+        LawLoadAck(0, 0, 30, 7),
+        VoltageOffset(0.001, -0.002),
+        ControlTelemetry(1, 2.0, -3.0, 12),
+    ]
+    d = sp.FrameDecoder()
+    got = d.feed(b"".join(sp.encode(m, seq=i) for i, m in enumerate(msgs)))
+    assert [m for _, m in got] == msgs
+    d.feed(_golden("12 0800 07 00 1e00 efbeadde"))  # result 7: no such LoadResult
+    assert d.stats.bad_value == 1 and d.stats.frames == len(msgs)
+
+
+_ON_RIG_TYPES = (0x0C, 0x0D, 0x10, 0x11, 0x12, 0x13, 0x14)
+
+
+@given(st.sampled_from(_ON_RIG_TYPES), st.integers(0, 0xFFFF), st.binary(max_size=16))
+def test_on_rig_bodies_with_a_valid_crc_never_raise_anything_else(kind, seq, body):
+    payload = struct.pack("<BH", kind, seq) + body
+    payload += struct.pack(">H", crc16_xmodem_bitwise(payload))
+    try:
+        _, m = sp.decode_payload(payload)
+    except sp.FrameError:
+        return
+    assert sp.decode_payload(cobs.decode(sp.encode(m, seq=seq)[:-1])) == (seq, m)
