@@ -190,14 +190,14 @@ def _saturate(value: float, limit: int) -> int:
     return max(-limit - 1, min(limit, round(value)))
 
 
-def _raw_signals(message: Message) -> tuple[int, dict[str, int]] | None:
+def _raw_signals(message: Message) -> tuple[int, dict[str, float]] | None:
     """``(command id, raw integer signals)`` of an on-rig control message, else None."""
     if isinstance(message, Reference):
         pitch = _saturate(message.pitch_ref * _URAD_PER_RAD, _INT32_MAX)
         yaw = _saturate(message.yaw_ref * _URAD_PER_RAD, _INT32_MAX)
         return CMD_REFERENCE, {"pitch_ref": pitch, "yaw_ref": yaw}
     if isinstance(message, VoltageOffset | ControlTelemetry):
-        signals = {
+        signals: dict[str, float] = {
             "v_pitch": _saturate(message.v_pitch * _MV_PER_V, _V_LIMIT_MV),
             "v_yaw": _saturate(message.v_yaw * _MV_PER_V, _V_LIMIT_MV),
         }

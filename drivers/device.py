@@ -33,9 +33,11 @@ from drivers.messages import (
     TICK_S,
     ClearFaults,
     Command,
+    ControlTelemetry,
     DeviceState,
     Estop,
     Heartbeat,
+    LawLoadAck,
     Message,
     Telemetry,
 )
@@ -121,6 +123,7 @@ class Device(ABC):
         self.calibration = EncoderCalibration.from_params(params)
         self.state = LifecycleState.UNCONFIGURED
         self.heartbeat: Heartbeat | None = None
+        self.last: dict[type, Message] = {}  # the newest ControlTelemetry, LawLoadAck
         self._zero = (0, 0)
         self._cmd_seq = 0
         self._latest: Sample | None = None
@@ -391,6 +394,8 @@ class Device(ABC):
                 self._on_telemetry(m)
             elif isinstance(m, Heartbeat):
                 self.heartbeat = m
+            elif isinstance(m, ControlTelemetry | LawLoadAck):  # the rig's own controller
+                self.last[type(m)] = m
             else:  # a host-to-rig message coming back (a loopback): not for us
                 self._counters["unexpected"] = self._counters.get("unexpected", 0) + 1
 
@@ -398,7 +403,7 @@ class Device(ABC):
         now = time.monotonic()
         ut, up, uy = self._unwrap
         tick = ut(m.tick)
-        last = self._latest
+        last, c = self._latest, self.last.get(ControlTelemetry)
         if last is not None:
             decimation = self.heartbeat.telemetry_decimation if self.heartbeat else 1
             gap = tick - last.sequence
@@ -412,6 +417,7 @@ class Device(ABC):
             faults=m.faults,
             sequence=tick,
             received=now,
+            control=c if isinstance(c, ControlTelemetry) and c.tick == m.tick else None,
         )
         self._counters["samples"] += 1
         if self._unread is not None:
@@ -437,6 +443,11 @@ class Device(ABC):
         vy = min(p.v_yaw_max, max(-p.v_yaw_max, float(v_yaw)))
         self._send_command(vp, vy, enable=True)
         return vp, vy
+
+    def send(self, message: Message) -> None:
+        """Send a host-to-rig message as it is (the rig's own controller: drivers.onrig)."""
+        self._require(LifecycleState.INACTIVE, LifecycleState.ACTIVE, what="send()")
+        self._send(message)
 
     def idle(self) -> None:
         """Command 0 V on both motors (they stay enabled if the interface is active)."""

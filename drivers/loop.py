@@ -33,9 +33,10 @@ from controllers.heli_kernel import clamp
 from controllers.law import Law
 from drivers.device import Device, DeviceFault, LifecycleState, TelemetryTimeout
 from drivers.firmware import COMMAND_TIMEOUT_S
+from drivers.onrig import RigLaw
 from drivers.pacing import Pacer, Pacing
 from drivers.realtime import RealtimeSection
-from drivers.samples import Sample, describe_faults
+from drivers.samples import Sample, describe_faults, percentiles_ms
 from twin.logs import LogWriter
 from twin.loops.period import command
 
@@ -98,18 +99,6 @@ def default_soft_limits(rig: Device) -> tuple[float, float]:
     starts), and :data:`SOFT_LIMIT_MARGIN_RAD` short of the upper stop."""
     p = rig.params
     return p.pitch_min - SOFT_LIMIT_MARGIN_RAD, p.pitch_max - SOFT_LIMIT_MARGIN_RAD
-
-
-def _percentiles_ms(values: np.ndarray) -> dict[str, float]:
-    if len(values) == 0:
-        return {}
-    q = np.percentile(values, [50, 95, 99]) * 1e3
-    return {
-        "p50_ms": float(q[0]),
-        "p95_ms": float(q[1]),
-        "p99_ms": float(q[2]),
-        "max_ms": float(values.max() * 1e3),
-    }
 
 
 class _Tick:
@@ -182,9 +171,9 @@ class _Timing:
         return {
             "periods": n,
             "nominal_period_ms": self.period * 1e3,
-            "period": _percentiles_ms(gaps),
-            "jitter": _percentiles_ms(np.abs(gaps - self.period)),
-            "compute": _percentiles_ms(self.compute[:n]),
+            "period": percentiles_ms(gaps),
+            "jitter": percentiles_ms(np.abs(gaps - self.period)),
+            "compute": percentiles_ms(self.compute[:n]),
             **self.counters,
             "longest_gap_ms": self.longest_gap * 1e3,
         }
@@ -203,6 +192,7 @@ def run_loop(
     stale_after_s: float = STALE_AFTER_S,
     period_s: float | None = None,
     realtime: bool = True,
+    on_rig: RigLaw | None = None,
 ) -> LoopResult:
     """Run ``controller`` on ``rig`` for ``duration`` seconds, logging every period.
 
@@ -234,6 +224,10 @@ def run_loop(
         (:mod:`drivers.realtime`); what it obtained is the sidecar's ``timing.realtime``.
     period_s
         Control period (s); the rig's (1 / control_rate) if None.
+    on_rig
+        The rig runs this law itself (:mod:`drivers.onrig`): it is loaded before the rig is
+        enabled, each period streams the reference, and the log's voltages are the ones the
+        rig reports; ``controller`` is then only reset. None: the host runs ``controller``.
 
     Returns
     -------
@@ -258,7 +252,8 @@ def run_loop(
     # The sink process formats the log on the other core: a block written in the loop would
     # stall a 1 kHz loop for milliseconds (twin/logs/sink.py).
     writer = LogWriter(log_path, EXTRA_COLUMNS, meta, background=True)
-    run = _Run(rig, tick, reference, duration, limits, Pacer(rig, pacing, period, stale_after_s))
+    pacer = Pacer(rig, pacing, period, stale_after_s)
+    run = _Run(rig, tick, reference, duration, limits, pacer, on_rig)
     fault, cause, summary, errors, status = _execute(run, writer, timing, realtime)
     if fault is not None:
         prefix = "" if fault.startswith(rig.description) else f"{rig.description}: "
@@ -319,6 +314,8 @@ def _execute(
                 "the last command)"
             )
         summary = {**timing.summary(run.n), "realtime": rt.done}
+        if run.on_rig is not None:
+            summary["rig_controller"] = run.on_rig.summary()
         try:
             errors = rig.errors()
         except Exception:
@@ -340,9 +337,12 @@ class _Run:
         duration: float,
         limits: tuple[float, float],
         pacer: Pacer,
+        on_rig: RigLaw | None = None,
     ) -> None:
         self.rig, self.tick, self.reference, self.duration = rig, tick, reference, duration
-        self.limits, self.pacer = limits, pacer
+        self.limits, self.pacer, self.on_rig = limits, pacer, on_rig
+        if on_rig is not None:  # through a silence the last Reference is held, not a Command
+            pacer.resend = lambda: on_rig.resend(rig)
         cal = rig.calibration
         self.max_step = (
             MAX_RATE_RAD_S * cal.pitch_cpr / (2 * math.pi),
@@ -357,8 +357,13 @@ class _Run:
         lo, hi = self.limits
         rig.connect()
         rig.start_reader()
+        if self.on_rig is not None:
+            self.on_rig.load(rig)  # refused or unanswered: a DeviceFault, nothing enabled
         rig.activate()
-        first = rig.read(pacer.stale * 5)
+        if self.on_rig is None:
+            first = rig.read(pacer.stale * 5)
+        else:  # t = 0 is the rig law's first tick, as the twin's law starts at its row 0
+            first = self.on_rig.start(rig, *self.reference(0.0))
         tick.controller.reset(*rig.angles(first))
         host0 = time.monotonic()
         pacer.start(host0)
@@ -382,10 +387,14 @@ class _Run:
             pitch, yaw = rig.angles(sample)
             pitch_ref, yaw_ref = self.reference(t)
             if n and pacer.pacing == "telemetry":
-                for _ in range(timing.missed(sample, prev)):
+                missed = timing.missed(sample, prev)
+                for _ in range(missed if self.on_rig is None else 0):  # the rig ran those
                     tick(pitch, yaw, pitch_ref, yaw_ref)
             prev = sample
-            vp, vy = pacer.command = rig.write(*tick(pitch, yaw, pitch_ref, yaw_ref))
+            if self.on_rig is None:
+                vp, vy = pacer.command = rig.write(*tick(pitch, yaw, pitch_ref, yaw_ref))
+            else:  # the rig's own law: stream the set-points, log what it applied
+                vp, vy = self.on_rig.period(rig, sample, t, pitch_ref, yaw_ref)
             done = time.monotonic()
             timing.compute[n] = done - start
             if done - start > timing.period:

@@ -10,6 +10,7 @@ and takes the newest sample, failing when it is older than the stale limit.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Literal
 
 from drivers.device import Device, DeviceFault, TelemetryTimeout
@@ -29,6 +30,7 @@ class Pacer:
         self.rig, self.pacing, self.period, self.stale = rig, pacing, period, stale
         self.next_tick = 0.0
         self.command = (0.0, 0.0)  # the last voltages sent, held through short silences
+        self.resend: Callable[[], None] | None = None  # holds instead of command (on-rig)
 
     def start(self, host0: float) -> None:
         self.next_tick = host0
@@ -73,7 +75,10 @@ class Pacer:
                         f"last command was held meanwhile); last sample at rig time "
                         f"{last.timestamp:.3f} s"
                     ) from None
-            self.rig.write(*self.command)
+            if self.resend is not None:
+                self.resend()
+            else:
+                self.rig.write(*self.command)
             counters["commands_held"] += 1
             counters["gaps_held"] += not held
             held = True

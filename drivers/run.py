@@ -18,6 +18,7 @@ from typing import Any
 from controllers import PAPER_TABLE_GAINS, HeliGains
 from drivers.device import Device
 from drivers.loop import STALE_AFTER_S, Controller, Pacing, run_loop
+from drivers.onrig import RigLaw
 from twin.configure import make_law
 from twin.disturbance import PiecewiseConstant
 from twin.errors import UserError
@@ -65,10 +66,15 @@ class InputDisturbance:
     ) -> tuple[float, float]:
         """The controller's voltages plus the disturbance's (V)."""
         vp, vy = self.controller.update(pitch, yaw, pitch_ref, yaw_ref)
-        tp, ty = self.disturbance(self._k * self.dt)
+        dp, dy = self.voltages(self._k * self.dt)
         self._k += 1
+        return vp + dp, vy + dy
+
+    def voltages(self, t: float) -> tuple[float, float]:
+        """``K^-1 tau_d(t)``: the voltages (V) that put the disturbance's torque on the axes."""
+        tp, ty = self.disturbance(t)
         (a, b), (c, d) = self._kinv
-        return vp + a * tp + b * ty, vy + c * tp + d * ty
+        return a * tp + b * ty, c * tp + d * ty
 
 
 def loop_summary(timing: dict[str, Any], errors: dict[str, int] | None = None) -> dict[str, Any]:
@@ -84,11 +90,23 @@ def loop_summary(timing: dict[str, Any], errors: dict[str, int] | None = None) -
     keys: tuple[str, ...] = ("periods", "ticks_caught_up", "ticks_lost", "overruns")
     keys += ("longest_gap_ms", "gaps_held", "commands_held", "realtime")
     errors = errors or {}
-    return {
+    out = {
         **{k: timing[k] for k in keys if k in timing},
         "period_p99_ms": timing.get("period", {}).get("p99_ms"),
         "frames_lost": errors.get("ticks_missed", 0) + errors.get("bad_frames", 0),
     }
+    rig = timing.get("rig_controller")
+    if rig is not None:  # the law ran on the rig: its own period error, rig clock
+        error = rig.get("period_error", {})
+        out["rig_controller"] = {
+            "law": rig["law"],
+            "reports": rig["reports"],
+            "reports_missing": rig["reports_missing"],
+            "period_error_p50_ms": error.get("p50_ms"),
+            "period_error_p99_ms": error.get("p99_ms"),
+            "period_error_max_ms": error.get("max_ms"),
+        }
+    return out
 
 
 def run_on_device(
@@ -106,6 +124,7 @@ def run_on_device(
     progress: Callable[[float], None] | None = None,
     law: str = "paper",
     lqr_weights: tuple[Sequence[float], Sequence[float]] | None = None,
+    on_rig: bool = False,
 ) -> RunResult:
     """Run ``scenario`` on a rig; write ``log.csv`` (+ sidecar), ``metrics.json``, figures.
 
@@ -116,7 +135,9 @@ def run_on_device(
     (:func:`twin.simreal.counterparts.compare_with_counterparts`); the verdicts are in
     ``result.metrics["comparison"]``. ``law`` (:data:`twin.configure.LAW_KINDS`) picks the paper's
     law or the LQR+I (linearised at the scenario's pitch set-point, ``lqr_weights`` the
-    diagonals of Q and R); the rig loop runs either compiled.
+    diagonals of Q and R); the rig loop runs either compiled. ``on_rig`` loads the law into
+    the rig, which runs it at its own tick (:mod:`drivers.onrig`; a disturbance's voltages
+    are streamed to it); the sidecar's ``controller.location`` says ``"rig"`` or ``"host"``.
 
     Raises
     ------
@@ -140,6 +161,11 @@ def run_on_device(
     clear_run_outputs(out)
     log_path = out / "log.csv"
     meta = _metadata(scenario, device, rig, controller_metadata(heli, options), pacing)
+    meta["controller"]["location"] = "rig" if on_rig else "host"
+    rig_law = None
+    if on_rig:
+        offset = controller.voltages if isinstance(controller, InputDisturbance) else None
+        rig_law = RigLaw(heli, offset)
     refs = (scenario.pitch_ref, scenario.yaw_ref)
 
     def reference(t: float) -> tuple[float, float]:
@@ -149,7 +175,7 @@ def run_on_device(
 
     loop = run_loop(
         device, controller, reference, scenario.duration, log_path, meta,
-        pacing=pacing, stale_after_s=stale_after_s,
+        pacing=pacing, stale_after_s=stale_after_s, on_rig=rig_law,
     )  # fmt: skip
     metrics = run_metrics(log_path, rig.params, scenario)
     metrics["loop"] = loop_summary(loop.timing, loop.errors)

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from drivers.messages import Fault, Status
+import numpy as np
 
-__all__ = ["Sample", "Unwrapper", "describe_faults"]
+from drivers.messages import ControlTelemetry, Fault, Status
+
+__all__ = ["Sample", "Unwrapper", "describe_faults", "percentiles_ms"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,6 +30,8 @@ class Sample:
         decimation, more if samples were lost.
     received
         Host clock (``time.monotonic()``, s) when the sample was decoded.
+    control
+        The rig controller's report of the same tick (on-rig control), or None.
     """
 
     timestamp: float
@@ -37,6 +41,7 @@ class Sample:
     faults: int
     sequence: int
     received: float
+    control: ControlTelemetry | None = None
 
     @property
     def enabled(self) -> bool:
@@ -79,3 +84,16 @@ class Unwrapper:
         self._last_raw = raw
         self._value += step
         return self._value
+
+
+def percentiles_ms(values: np.ndarray) -> dict[str, float]:
+    """``p50_ms``, ``p95_ms``, ``p99_ms`` and ``max_ms`` of durations in s ({} if none)."""
+    if len(values) == 0:
+        return {}
+    q = np.percentile(values, [50, 95, 99]) * 1e3
+    return {
+        "p50_ms": float(q[0]),
+        "p95_ms": float(q[1]),
+        "p99_ms": float(q[2]),
+        "max_ms": float(values.max() * 1e3),
+    }

@@ -131,6 +131,7 @@ def _i16(x: float) -> int:
 
 def _control_body(message: Message) -> tuple[int, bytes] | None:
     """``(type, body)`` of an on-rig control message, else None."""
+    values: tuple[int | bytes, ...]
     if isinstance(message, Reference):
         kind, values = TYPE_REFERENCE, (_urad(message.pitch_ref), _urad(message.yaw_ref))
     elif isinstance(message, VoltageOffset):

@@ -150,15 +150,18 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         device = open_device(driver, rig)
         stale = driver.get("stale_after_ms")
+        on_rig = args.on_rig or driver.get("control") == "rig"
         with device:
             result = run_on_device(
                 scenario, device, rig, out, gains, _controller_options(args),
-                pacing=args.pacing, progress=progress, **law,
+                pacing=args.pacing, progress=progress, **law, on_rig=on_rig,
                 stale_after_s=STALE_AFTER_S if stale is None else stale / 1e3,
             )  # fmt: skip
     else:
         from twin.rig import load_rig
 
+        if args.on_rig:
+            raise UserError("--on-rig: the law runs on a rig; name one with --rig")
         result = run_experiment(
             scenario,
             out,
@@ -212,6 +215,14 @@ def _loop_line(loop: dict[str, Any]) -> str:
         )
     if loop.get("realtime"):
         line += f"; {loop['realtime']}"
+    rig = loop.get("rig_controller")
+    if rig:
+        p50, p99, top = (rig.get(f"period_error_{q}_ms") for q in ("p50", "p99", "max"))
+        error = "n/a" if p99 is None else f"p50 {p50:.3f} / p99 {p99:.3f} / max {top:.3f} ms"
+        line += (
+            f"; the {rig['law']} law ran on the rig: {rig['reports']} ticks reported "
+            f"({rig['reports_missing']} lost), its period error (rig clock) {error}"
+        )
     if loop["ticks_lost"]:
         lost = loop.get("frames_lost", 0)
         why = f"the link lost {lost} telemetry frames" if lost else "the host stalled"
@@ -396,6 +407,12 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         choices=["telemetry", "timer"],
         default="telemetry",
         help="on a rig: a period per telemetry sample (default) or per host timer tick",
+    )
+    p.add_argument(
+        "--on-rig",
+        action="store_true",
+        help="on a rig: load the controller into the rig, which runs it at its own tick; the "
+        'host streams the references (also [driver] control = "rig" in a rig config)',
     )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")

@@ -15,7 +15,15 @@ from pathlib import Path
 from typing import Any
 
 from twin.errors import UserError
-from twin.parameters import ALIASES, DRIVER_KEYS, DRIVER_KINDS, PARAMETERS, SECTIONS, Param
+from twin.parameters import (
+    ALIASES,
+    CONTROL_LOCATIONS,
+    DRIVER_KEYS,
+    DRIVER_KINDS,
+    PARAMETERS,
+    SECTIONS,
+    Param,
+)
 
 __all__ = ["check", "check_consistency", "expand", "read_config"]
 
@@ -71,6 +79,11 @@ def _driver(table: Any, where: str) -> dict[str, Any]:
         raise UserError(
             f"{where}: missing or bad value driver.kind; expected one of "
             + ", ".join(repr(k) for k in DRIVER_KINDS)
+        )
+    if table.get("control", "host") not in CONTROL_LOCATIONS:
+        raise UserError(
+            f"{where}: driver.control must be one of "
+            f"{', '.join(repr(k) for k in CONTROL_LOCATIONS)}, got {table['control']!r}"
         )
     return dict(table)
 

@@ -16,6 +16,7 @@ import mujoco
 
 __all__ = [
     "ALIASES",
+    "CONTROL_LOCATIONS",
     "DRIVER_KEYS",
     "DRIVER_KINDS",
     "INTEGRATORS",
@@ -150,5 +151,7 @@ DRIVER_KEYS: dict[str, type] = {
     "node_id": int,  # CAN node id of the rig
     # telemetry older than this is a fault (ms; default the rig's 50 ms watchdog, README)
     "stale_after_ms": float,
+    "control": str,  # where the law runs: "host" (default) or "rig" (loaded into it)
 }
 DRIVER_KINDS = ("can", "serial", "twin")
+CONTROL_LOCATIONS = ("host", "rig")  # values of driver.control
