@@ -203,7 +203,7 @@ def _raw_signals(message: Message) -> tuple[int, dict[str, float]] | None:
         }
         if isinstance(message, VoltageOffset):
             return CMD_VOLTAGE_OFFSET, signals
-        signals["tick"] = message.tick & 0xFFFF
+        signals["law_tick"] = message.law_tick & 0xFFFF
         signals["period_error"] = _saturate(message.period_error_us, _INT16_MAX)
         return CMD_CONTROL_TELEMETRY, signals
     if isinstance(message, LawLoadBegin):
@@ -233,7 +233,7 @@ def _from_raw(cmd: int, s: dict[str, int]) -> Message | None:
         return VoltageOffset(s["v_pitch"] / _MV_PER_V, s["v_yaw"] / _MV_PER_V)
     if cmd == CMD_CONTROL_TELEMETRY:
         vp, vy = s["v_pitch"] / _MV_PER_V, s["v_yaw"] / _MV_PER_V
-        return ControlTelemetry(s["tick"], vp, vy, s["period_error"])
+        return ControlTelemetry(s["law_tick"], vp, vy, s["period_error"])
     if cmd == CMD_LAW_BEGIN:
         return LawLoadBegin(s["law"], s["count"])
     if cmd == CMD_LAW_CHUNK:

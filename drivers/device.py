@@ -403,7 +403,7 @@ class Device(ABC):
         now = time.monotonic()
         ut, up, uy = self._unwrap
         tick = ut(m.tick)
-        last, c = self._latest, self.last.get(ControlTelemetry)
+        last, c = self._latest, self.last.pop(ControlTelemetry, None)  # sent just before
         if last is not None:
             decimation = self.heartbeat.telemetry_decimation if self.heartbeat else 1
             gap = tick - last.sequence
@@ -417,7 +417,7 @@ class Device(ABC):
             faults=m.faults,
             sequence=tick,
             received=now,
-            control=c if isinstance(c, ControlTelemetry) and c.tick == m.tick else None,
+            control=c if isinstance(c, ControlTelemetry) else None,
         )
         self._counters["samples"] += 1
         if self._unread is not None:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import gc
 import math
 import os
 import random
@@ -44,6 +45,7 @@ from drivers import can_protocol, serial_protocol
 from drivers.firmware import COMMAND_TIMEOUT_S, HEARTBEAT_RATE_HZ, Firmware
 from drivers.lawicel import SlcanDevice, SlcanFrame, format_frame
 from drivers.messages import TICK_S, DeviceState, Message
+from drivers.realtime import RealtimeSection
 from twin.calibration import EncoderCalibration
 from twin.errors import UserError
 from twin.sim import Twin
@@ -63,6 +65,10 @@ DEFAULT_DECIMATION = {"slcan": 1, "serial": 1}
 MAX_CATCH_UP_TICKS = 100  # a stall longer than this (ticks) restarts the pacing clock
 TX_BUFFER_LIMIT_BYTES = 8192  # bytes queued for a host that does not read before dropping
 _READ_CHUNK_BYTES = 4096
+# The last this much (s) before each tick is spent polling the clock rather than asleep: a
+# sleep here wakes 50 us late at the median, 180 us at p99, even at SCHED_FIFO (2-core machine
+# under load, 2026-12-16), and a rig's timer interrupt is not late. Costs ~20 % of a core.
+SPIN_S = 0.0002
 
 
 @dataclass(frozen=True)
@@ -120,6 +126,7 @@ class EmulatorStats:
     tx_overflow_bytes: int = 0  # bytes dropped because the host did not read them
     watchdog_trips: int = 0
     control_ticks: int = 0  # ticks the rig's own controller ran (on-rig control)
+    realtime: str = ""  # the priority the ticks ran at (drivers.realtime)
     ended: str = ""
 
     def as_dict(self) -> dict[str, int | str]:
@@ -206,6 +213,10 @@ class Emulator:
         Telemetry every this many ticks; :data:`DEFAULT_DECIMATION` if None.
     command_timeout_s
         Firmware watchdog period (s).
+    realtime
+        Run the ticks at real-time priority where the OS allows (:meth:`run`).
+    spin_s
+        Poll the clock for the last this long (s) before each tick instead of sleeping.
 
     Examples
     --------
@@ -223,12 +234,16 @@ class Emulator:
         node_id: int = can_protocol.DEFAULT_NODE_ID,
         telemetry_decimation: int | None = None,
         command_timeout_s: float = COMMAND_TIMEOUT_S,
+        realtime: bool = True,
+        spin_s: float = SPIN_S,
     ) -> None:
         if transport not in TRANSPORTS:
             raise UserError(
                 f"transport: expected one of {', '.join(TRANSPORTS)}, got {transport!r}"
             )
         self.transport = transport
+        self.realtime = realtime
+        self.spin_s = spin_s
         self.twin = twin if twin is not None else Twin()
         if not math.isclose(self.twin.dt, TICK_S):
             raise UserError(
@@ -289,7 +304,23 @@ class Emulator:
         self, duration_s: float | None = None, stop: threading.Event | None = None
     ) -> EmulatorStats:
         """Run in real time until ``duration_s`` (s) has passed, ``stop`` is set, or the
-        injected disconnect; returns the statistics (``ended`` says why it stopped)."""
+        injected disconnect; returns the statistics (``ended`` says why it stopped).
+
+        With ``realtime`` (the constructor's) the ticks run at real-time priority where the
+        OS allows (:mod:`drivers.realtime`), as a microcontroller's timer interrupt would:
+        what was obtained is ``stats.realtime``.
+        """
+        gc.freeze()  # what exists now is never scanned again: no long collection mid-tick
+        try:
+            with RealtimeSection(self.realtime) as rt:
+                self.stats.realtime = rt.done
+                return self._run(duration_s, stop)
+        finally:
+            gc.unfreeze()
+
+    def _run(  # long: one tick's steps in order, read as one piece
+        self, duration_s: float | None, stop: threading.Event | None
+    ) -> EmulatorStats:
         if self._master is None:
             self.open()
         stop = stop or threading.Event()
@@ -319,8 +350,10 @@ class Emulator:
                         self.stats.ended = f"disconnected {disconnect} s after enable"
                         break
                 due = start_tick + math.floor(elapsed / dt)
-                if due <= tick:
-                    time.sleep(max(0.0, t0 + (tick - start_tick + 1) * dt - now))
+                if due <= tick:  # sleep to SPIN_S before the tick, then spin: on time
+                    wait = t0 + (tick - start_tick + 1) * dt - now
+                    if wait > self.spin_s:
+                        time.sleep(wait - self.spin_s)
                     continue
                 if due - tick > MAX_CATCH_UP_TICKS:
                     self.stats.stalls += 1
@@ -345,7 +378,7 @@ class Emulator:
                     pc, yc = self.twin.counts()
                     # The rig's own law at the new tick, late by the emulator's delay past it
                     late = time.monotonic() - (t0 + (tick - start_tick) * dt)
-                    control = fw.control(tick, pc, yc, late)
+                    control = fw.control(pc, yc, late)
                     self.stats.control_ticks += control is not None
                     if tick % self.decimation == 0:
                         if control is not None:  # first: the host pairs it with the next

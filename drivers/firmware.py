@@ -103,6 +103,7 @@ class Firmware:
         self.on_rig = False  # the loaded law drives the motors
         self.references_refused = 0  # References with no law loaded or while not enabled
         self._start = False  # reset the law at the next control()
+        self.law_ticks = 0  # ticks the law has run since its reset
         self._refs = (0.0, 0.0)
         self._offset = (0.0, 0.0)
         self._state = np.zeros(0)
@@ -152,10 +153,10 @@ class Firmware:
             self._offset = (0.0, 0.0)
 
     def control(
-        self, tick: int, pitch_counts: int, yaw_counts: int, late_s: float = 0.0
+        self, pitch_counts: int, yaw_counts: int, late_s: float = 0.0
     ) -> ControlTelemetry | None:
-        """Run the loaded law on the encoders' counts of ``tick``: its voltages are applied
-        from that tick on (:meth:`tick`). None unless the law drives the motors.
+        """Run the loaded law on the encoders' counts of this tick: its voltages are applied
+        from this tick on (:meth:`tick`). None unless the law drives the motors.
 
         ``late_s`` is how late (s, rig clock) this runs after the tick's due time; it goes
         to the host in the :class:`ControlTelemetry`.
@@ -166,7 +167,7 @@ class Firmware:
         assert self.calibration is not None  # no References are taken without it
         pitch, yaw = self.calibration.angles(pitch_counts, yaw_counts)
         if self._start:
-            self._start = False
+            self._start, self.law_ticks = False, 0
             self._state = np.zeros(LAW_SIZES[LAWS[int(p[0])]][1])
             law_reset(p, self._state, pitch, yaw)
         vp, vy = command(p, self._state, pitch, yaw, *self._refs, self.v_pitch_max, self.v_yaw_max)[
@@ -180,7 +181,8 @@ class Firmware:
         vpc, vyc = clamp(vp, self.v_pitch_max), clamp(vy, self.v_yaw_max)
         self.clamped = vpc != vp or vyc != vy
         self._v = (vpc, vyc)
-        return ControlTelemetry(tick, vpc, vyc, round(late_s * 1e6))
+        self.law_ticks += 1
+        return ControlTelemetry(self.law_ticks - 1, vpc, vyc, round(late_s * 1e6))
 
     def bad_frame(self) -> None:
         """Count a frame that did not decode (it does not feed the watchdog)."""

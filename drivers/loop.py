@@ -367,7 +367,7 @@ class _Run:
         tick.controller.reset(*rig.angles(first))
         host0 = time.monotonic()
         pacer.start(host0)
-        rig0 = first.timestamp
+        rig0 = first.timestamp if self.on_rig is None else self.on_rig.rig0
         sample = prev = first
         last_start = host0
         n_max = timing.periods.size

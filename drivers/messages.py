@@ -186,12 +186,13 @@ class VoltageOffset:
 class ControlTelemetry:
     """Rig to host, each tick its controller runs, just before that tick's Telemetry.
 
-    ``v_pitch``/``v_yaw`` (V) are applied from ``tick`` on, computed from that tick's
-    counts; ``period_error_us`` is how late (rig clock, us) the law ran after the tick's due
-    time. On CAN ``tick`` is 16 bits and wraps.
+    ``v_pitch``/``v_yaw`` (V) are applied from this tick on, computed from the counts of the
+    Telemetry that follows; ``law_tick`` counts the ticks the law has run (0 at the first,
+    the one its reset was at); ``period_error_us`` is how late (rig clock, us) the law ran
+    after the tick's due time. On CAN ``law_tick`` is 16 bits and wraps.
     """
 
-    tick: int
+    law_tick: int
     v_pitch: float
     v_yaw: float
     period_error_us: int  # int16 on the wire, saturated

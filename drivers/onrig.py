@@ -20,7 +20,15 @@ import numpy as np
 
 from controllers.law import LAWS, Law
 from drivers.device import READ_TIMEOUT_S, Device, DeviceFault, TelemetryTimeout
-from drivers.messages import LawCommit, LawLoadAck, LoadResult, Reference, Status, VoltageOffset
+from drivers.messages import (
+    TICK_S,
+    LawCommit,
+    LawLoadAck,
+    LoadResult,
+    Reference,
+    Status,
+    VoltageOffset,
+)
 from drivers.samples import Sample, percentiles_ms
 from drivers.upload import load_messages
 
@@ -94,6 +102,7 @@ class RigLaw:
         self.params = law.kernel_arrays[0].copy()
         self.offset = offset
         self.ack: LawLoadAck | None = None
+        self.rig0 = 0.0  # rig time of the law's first tick, s (start())
         self.errors_us: list[int] = []  # the rig's period error of each reported tick, us
         self.counters = {"reports": 0, "reports_missing": 0, "offsets_sent": 0}
         self._v = (0.0, 0.0)  # the voltages the rig last reported, V
@@ -109,7 +118,8 @@ class RigLaw:
         self, rig: Device, pitch_ref: float, yaw_ref: float, timeout: float = START_TIMEOUT_S
     ) -> Sample:
         """Start the rig's law (enabled) with the set-points of ``t = 0`` (rad); the first
-        sample of its run, the loop's ``t = 0`` (as the twin's law starts at its row 0).
+        sample of its run. :attr:`rig0`, the rig time of the law's first tick, is the loop's
+        ``t = 0`` (as the twin's law starts at its row 0).
 
         Raises :class:`drivers.device.DeviceFault` if no sample shows the law running
         within ``timeout`` s.
@@ -125,6 +135,7 @@ class RigLaw:
             except TelemetryTimeout:
                 continue
             if sample.status & Status.ON_RIG and sample.control is not None:
+                self.rig0 = sample.timestamp - sample.control.law_tick * TICK_S
                 return sample
         raise DeviceFault(
             f"{rig.description}: the rig did not start its controller within "

@@ -93,7 +93,7 @@ _STRUCTS = {
     TYPE_LAW_COMMIT: struct.Struct("<HI"),  # count, CRC-32
     TYPE_LAW_ACK: struct.Struct("<BBHI"),  # result, law id, count, CRC-32
     TYPE_VOLTAGE_OFFSET: struct.Struct("<hh"),  # v_pitch, v_yaw, mV
-    TYPE_CONTROL_TELEMETRY: struct.Struct("<Ihhh"),  # tick, v_pitch mV, v_yaw mV, error us
+    TYPE_CONTROL_TELEMETRY: struct.Struct("<Ihhh"),  # law tick, v_pitch mV, v_yaw mV, error us
 }
 BODY_LENGTHS = {
     TYPE_HEARTBEAT: _HEARTBEAT.size,
@@ -139,7 +139,7 @@ def _control_body(message: Message) -> tuple[int, bytes] | None:
     elif isinstance(message, ControlTelemetry):
         kind = TYPE_CONTROL_TELEMETRY
         values = (
-            message.tick & 0xFFFFFFFF,
+            message.law_tick & 0xFFFFFFFF,
             _mv(message.v_pitch),
             _mv(message.v_yaw),
             _i16(message.period_error_us),

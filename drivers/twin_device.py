@@ -88,7 +88,7 @@ class TwinDevice(Device):
         self._tick += 1
         pc, yc = self.twin.counts()
         late = time.monotonic() - (self._t0 + self._tick * TICK_S) if self.realtime else 0.0
-        control = fw.control(self._tick, pc, yc, late)
+        control = fw.control(pc, yc, late)
         self._control = control
 
     def _receive(self, timeout: float) -> list[Message]:

@@ -152,7 +152,7 @@ def test_law_load_golden_bytes():
 
 
 def test_voltage_offset_and_control_telemetry_golden_bytes():
-    # 12.5 V = 12500 mV = 0x30D4; -3.8 V = -3800 mV = 0xF128; tick 70000 mod 2^16 = 0x1170;
+    # 12.5 V = 12500 mV = 0x30D4; -3.8 V = -3800 mV = 0xF128; law tick 70000 mod 2^16 = 0x1170;
     # period error -45 us = 0xFFD3
     assert cp.encode(VoltageOffset(12.5, -3.8)) == (0x033, bytes.fromhex("d430 28f1"))
     arb, data = cp.encode(ControlTelemetry(70000, 12.5, -3.8, -45))

@@ -191,7 +191,7 @@ def test_law_load_golden_frames():
 
 def test_offset_and_control_telemetry_golden_frames():
     assert sp.encode(VoltageOffset(12.5, -3.8), seq=6) == _golden("13 0600 d430 28f1")
-    ct = ControlTelemetry(70000, 12.5, -3.8, -45)  # tick 70000 = 0x00011170, error 0xFFD3
+    ct = ControlTelemetry(70000, 12.5, -3.8, -45)  # law tick 70000 = 0x00011170, error 0xFFD3
     assert sp.encode(ct, seq=7) == _golden("14 0700 70110100 d430 28f1 d3ff")
 
 
