@@ -1,0 +1,143 @@
+"""The controller on the rig, end to end: the twin device in process, the emulator on a pty."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from drivers.device import DeviceFault, LifecycleState
+from drivers.factory import open_device
+from drivers.messages import Command, LawCommit, Message
+from drivers.run import run_on_device
+from drivers.twin_device import TwinDevice
+from helitwin.cli import main
+from twin.configs import read_config
+from twin.errors import UserError
+from twin.experiments import run_experiment
+from twin.logs import read_log
+from twin.scenario import Scenario, paper_scenario
+from twin.sim import Twin
+
+from .test_run import STALE_S, WATCHDOG, make_interface
+
+FOLLOW_DEG = 0.1  # the issue's figure: the on-rig run follows the twin within this RMS, deg
+
+
+def rms_deg(real, sim, axis: str) -> float:
+    """RMS (deg) of a rig log's angle against the twin log's, on the rig's times."""
+    follow = np.interp(real.t, sim.t, sim[axis])
+    return math.degrees(float(np.sqrt(np.mean((real[axis] - follow) ** 2))))
+
+
+def on_rig_run(tmp_path, device, rig, scenario: Scenario, law: str = "paper", **kw):
+    with device:
+        result = run_on_device(
+            scenario, device, rig, tmp_path / "rig", figures=False, law=law, on_rig=True, **kw
+        )
+    twin = run_experiment(scenario, tmp_path / "twin", rig, figures=False, law=law)
+    return result, read_log(result.log), read_log(twin.log)
+
+
+@pytest.mark.parametrize("law", ["paper", "lqr"])
+def test_the_twin_device_runs_the_law_on_the_rig_and_follows_the_twin(tmp_path, rig, law):
+    result, real, sim = on_rig_run(tmp_path, open_device({"kind": "twin"}, rig), rig,
+                                   paper_scenario(3.0), law)  # fmt: skip
+    assert real.metadata["status"] == "complete"
+    assert real.metadata["controller"]["location"] == "rig"
+    for axis in ("pitch", "yaw"):
+        assert rms_deg(real, sim, axis) < FOLLOW_DEG, axis
+    reports = result.metrics["loop"]["rig_controller"]
+    assert reports["law"] == law and reports["reports"] == len(real) > 2900
+    assert real.t[0] == 0.0  # t = 0 is the rig law's first tick
+    # Rows carry the voltages the rig applied: its first is the law's from the rest pose.
+    assert real["v_pitch"][0] > 0.0 and np.all(np.isfinite(real["v_pitch"]))
+
+
+def test_a_host_run_records_its_location(tmp_path, rig):
+    with open_device({"kind": "twin"}, rig) as device:
+        result = run_on_device(paper_scenario(0.2), device, rig, tmp_path, figures=False,
+                               compare=False)  # fmt: skip
+    assert read_log(result.log).metadata["controller"]["location"] == "host"
+    assert "rig_controller" not in result.metrics["loop"]
+
+
+class _Refusing(TwinDevice):
+    """A twin rig whose LawCommits never arrive (a link that loses them)."""
+
+    enables = 0  # Commands with enable set that reached the rig
+
+    def _send(self, message: Message) -> None:
+        self.enables += isinstance(message, Command) and message.enable
+        if not isinstance(message, LawCommit):
+            super()._send(message)
+
+
+def test_no_run_starts_on_a_rig_that_did_not_acknowledge_the_law(tmp_path, rig):
+    device = _Refusing(Twin(rig))
+    with pytest.raises(DeviceFault, match="did not acknowledge the paper law"):
+        with device:
+            run_on_device(paper_scenario(1.0), device, rig, tmp_path, figures=False,
+                          compare=False, on_rig=True)  # fmt: skip
+    assert device.state == LifecycleState.CLOSED
+    assert device.enables == 0  # the motors were never enabled
+    sidecar = json.loads((tmp_path / "log.json").read_text())
+    assert sidecar["motors_disabled"] and "did not acknowledge" in sidecar["fault"]
+
+
+def test_a_rig_that_refuses_the_law_names_the_reason(tmp_path, rig):
+    device = TwinDevice(Twin(rig))
+    device.firmware.receive = _busy(device.firmware.receive)  # type: ignore[method-assign]
+    with pytest.raises(DeviceFault, match="refused the paper law: BUSY"):
+        with device:
+            run_on_device(paper_scenario(1.0), device, rig, tmp_path, figures=False,
+                          compare=False, on_rig=True)  # fmt: skip
+
+
+def _busy(receive):
+    """The firmware's receive, but every commit is answered as if the motors were enabled."""
+
+    def wrapped(message, now_s):
+        if isinstance(message, LawCommit):
+            fw = receive.__self__
+            fw._replies.append(fw.law.commit(message, enabled=True))
+            return None
+        return receive(message, now_s)
+
+    return wrapped
+
+
+def test_on_rig_needs_a_rig(tmp_path, capsys):
+    assert main(["run", "paper", "--on-rig", "--out", str(tmp_path), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["helitwin: error: --on-rig: the law runs on a rig; name one with --rig"]
+
+
+def test_the_driver_table_names_where_the_law_runs():
+    doc = {"rig": {"name": "lab"}, "driver": {"kind": "twin", "control": "rig"}}
+    assert read_config(doc)[3]["control"] == "rig"
+    doc["driver"]["control"] = "device"
+    with pytest.raises(UserError, match="driver.control must be one of 'host', 'rig'"):
+        read_config(doc)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("transport", "law"), [("serial", "paper"), ("slcan", "paper"),
+                                                ("serial", "lqr")])  # fmt: skip
+def test_the_paper_experiment_on_the_rig_through_the_emulator_follows_the_twin(
+    tmp_path, emulator, rig, transport, law
+):
+    emu = emulator("--transport", transport, *WATCHDOG)
+    device = make_interface(transport, emu.device, rig)
+    result, real, sim = on_rig_run(tmp_path, device, rig, paper_scenario(10.0), law,
+                                   stale_after_s=STALE_S)  # fmt: skip
+    assert real.metadata["status"] == "complete"
+    for axis in ("pitch", "yaw"):
+        assert rms_deg(real, sim, axis) < FOLLOW_DEG, (axis, rms_deg(real, sim, axis))
+    # The rig's period error, measured on its own clock, is in the sidecar and the summary.
+    error = real.metadata["timing"]["rig_controller"]["period_error"]
+    assert 0.0 <= error["p50_ms"] <= error["p99_ms"] <= error["max_ms"]
+    loop = result.metrics["loop"]["rig_controller"]
+    assert loop["period_error_p99_ms"] == error["p99_ms"] and loop["reports"] > 9000
