@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -119,7 +120,7 @@ def test_the_driver_table_names_where_the_law_runs():
     doc = {"rig": {"name": "lab"}, "driver": {"kind": "twin", "control": "rig"}}
     assert read_config(doc)[3]["control"] == "rig"
     doc["driver"]["control"] = "device"
-    with pytest.raises(UserError, match="driver.control must be one of 'host', 'rig'"):
+    with pytest.raises(UserError, match=re.escape("driver.control must be one of 'host', 'rig'")):
         read_config(doc)
 
 
