@@ -5,6 +5,12 @@ experiment: rest pose to pitch 0, yaw 10 deg) and reads the host clock of every 
 the log (``host_time``), so the figures are independent of the loop's own statistics:
 period error percentiles (|period - 1 ms|: p50, p99, p99.9), overruns (periods over 2 ms)
 and periods lost. The emulator runs in its own process, as a rig would be another machine.
+
+The ``_on_rig`` runs load the same law into the emulator's firmware, which runs it at its
+own tick (:mod:`drivers.onrig`); the host loop then only streams references and logs. Beside
+the host's figures they report the rig law's own period error (how late each tick's law ran
+after its due time, on the rig's clock, from the sidecar's ``timing.rig_controller``) and
+how it compares with the host loop's p99 on the same link.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from controllers import PAPER_TABLE_GAINS
 from drivers.can_device import CanDevice
 from drivers.device import Device
 from drivers.loop import run_loop
+from drivers.onrig import RigLaw
 from drivers.serial_device import SerialDevice
 from drivers.twin_device import TwinDevice
 from helitwin.bench.registry import Result, register, simulated_seconds
@@ -40,7 +47,10 @@ def _timing(log_path: Path, period: float, duration: float) -> dict[str, Any]:
     log = read_log(log_path)
     periods = np.diff(log["host_time"])
     error = np.abs(periods - period) * 1e3
+    rig = log.metadata.get("timing", {}).get("rig_controller", {}).get("period_error")
+    on_rig = {f"rig_{k}": v for k, v in rig.items()} if rig else {}
     return {
+        **on_rig,
         "periods": len(log),
         "expected_periods": round(duration / period),
         "period_error_p50_ms": float(np.percentile(error, 50)),
@@ -52,16 +62,22 @@ def _timing(log_path: Path, period: float, duration: float) -> dict[str, Any]:
     }
 
 
-def _run(interface: Device, rig: Rig, duration: float, out: Path) -> dict[str, Any]:
+def _run(
+    interface: Device, rig: Rig, duration: float, out: Path, on_rig: bool = False
+) -> dict[str, Any]:
     scenario = paper_scenario(duration)
     controller = make_controller(rig.params, PAPER_TABLE_GAINS)
     refs = (scenario.pitch_ref, scenario.yaw_ref)
+    rig_law = RigLaw(controller) if on_rig else None
     with interface:
-        run_loop(interface, controller, lambda t: refs, duration, out, stale_after_s=0.2)
+        run_loop(interface, controller, lambda t: refs, duration, out, stale_after_s=0.2,
+                 on_rig=rig_law)  # fmt: skip
     return _timing(out, rig.params.control_period, duration)
 
 
-def _emulated(transport: str, rig: Rig, duration: float, out: Path) -> dict[str, Any]:
+def _emulated(
+    transport: str, rig: Rig, duration: float, out: Path, on_rig: bool = False
+) -> dict[str, Any]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "helitwin.cmd_emulate", "--transport", transport, "--watchdog",
          "200"],
@@ -77,33 +93,45 @@ def _emulated(transport: str, rig: Rig, duration: float, out: Path) -> dict[str,
             )  # fmt: skip
         else:
             interface = SerialDevice(device, rig.params)
-        return _run(interface, rig, duration, out)
+        return _run(interface, rig, duration, out, on_rig)
     finally:
         proc.terminate()
         proc.wait(10)
 
 
 def bench_loops(rig: Rig, duration: float = 5.0) -> list[dict[str, Any]]:
-    """Loop timing on the twin paced to the wall clock, on slcan and on serial."""
-    results = []
+    """Loop timing on the twin paced to the wall clock, on slcan and on serial, with the law
+    on the host and then on the (emulated) rig."""
+    results: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
-        for name in ("twin_realtime", "slcan", "serial"):
+        for name in ("twin_realtime", "slcan", "serial", "slcan_on_rig", "serial_on_rig"):
             out = Path(tmp) / f"{name}.csv"
             if name == "twin_realtime":
                 timing = _run(TwinDevice(Twin(rig), realtime=True), rig, duration, out)
             else:
-                timing = _emulated(name, rig, duration, out)
+                transport, _, where = name.partition("_on_")
+                timing = _emulated(transport, rig, duration, out, on_rig=where == "rig")
+                if where:  # against the host loop's p99 on the same link
+                    host = next(r for r in results if r["name"] == f"loop_{transport}")
+                    timing["rig_vs_host_p99"] = timing["rig_p99_ms"] / host["period_error_p99_ms"]
             results.append({"name": f"loop_{name}", "duration_s": duration, **timing})
     return results
 
 
 # -- registration --------------------------------------------------------------------------
 def _loop_figures(r: Result) -> str:
-    return (
+    line = (
         f"period error p50 {r['period_error_p50_ms']:.3f} ms, p99 "
         f"{r['period_error_p99_ms']:.3f} ms, p99.9 {r['period_error_p999_ms']:.3f} ms, "
         f"{r['overruns']} overruns, {r['periods']}/{r['expected_periods']} periods"
     )
+    if "rig_p99_ms" in r:
+        line = (
+            f"rig law period error (rig clock) p50 {r['rig_p50_ms']:.3f} ms, p99 "
+            f"{r['rig_p99_ms']:.3f} ms, max {r['rig_max_ms']:.3f} ms: p99 "
+            f"{r['rig_vs_host_p99']:.2f}x the host loop's; host logging loop: {line}"
+        )
+    return line
 
 
 @register("loops", quick=False, summary=_loop_figures)
