@@ -365,7 +365,11 @@ class Emulator:
                 # rig's microcontroller does not stall) reached a real rig in time: it is
                 # stamped with the rig time caught up to, so the watchdog trips only when no
                 # command came at all, not because the emulator itself was descheduled.
-                self._pump_rx(now, (due - 1) * dt)
+                # While the rig's own law runs, the host's frames (set-points) are read after
+                # the tick's law, as a UART's bytes wait for the timer interrupt's work.
+                law_first = fw.on_rig
+                if not law_first:
+                    self._pump_rx(now, (due - 1) * dt)
                 while tick < due:
                     vp, vy = fw.tick(tick * dt)
                     watchdog = bool(fw.faults & 1)
@@ -386,6 +390,8 @@ class Emulator:
                         self._send(fw.telemetry(tick, pc, yc), now)
                     if tick % heartbeat_ticks == 0:
                         self._send(fw.heartbeat(), now)
+                if law_first:
+                    self._pump_rx(now, (due - 1) * dt)
                 for reply in fw.replies():
                     self._send(reply, now)
                 self._pump_tx(now)
