@@ -318,9 +318,8 @@ class Emulator:
         finally:
             gc.unfreeze()
 
-    def _run(  # long: one tick's steps in order, read as one piece
-        self, duration_s: float | None, stop: threading.Event | None
-    ) -> EmulatorStats:
+    # long: one tick's steps in order (pace, receive, watchdog, physics, law, send), one piece
+    def _run(self, duration_s: float | None, stop: threading.Event | None) -> EmulatorStats:
         if self._master is None:
             self.open()
         stop = stop or threading.Event()

@@ -220,14 +220,12 @@ def run_loop(
     stale_after_s
         Telemetry older than this (s) is a fault; meanwhile the last command is held.
     realtime
-        Run the loop at real-time priority with its memory locked, where the OS allows
-        (:mod:`drivers.realtime`); what it obtained is the sidecar's ``timing.realtime``.
+        Real-time priority and locked memory where the OS allows (:mod:`drivers.realtime`).
     period_s
         Control period (s); the rig's (1 / control_rate) if None.
     on_rig
-        The rig runs this law itself (:mod:`drivers.onrig`): it is loaded before the rig is
-        enabled, each period streams the reference, and the log's voltages are the ones the
-        rig reports; ``controller`` is then only reset. None: the host runs ``controller``.
+        The rig runs this law itself (:mod:`drivers.onrig`; loaded before the rig is enabled,
+        the log's voltages are the rig's); ``controller`` is then only reset.
 
     Returns
     -------
@@ -249,11 +247,10 @@ def run_loop(
     timing = _Timing(int(duration / period * 1.5) + 1000, period, stale_after_s)
     meta = {**rig.metadata(), "pacing": pacing, "period_s": period, "soft_limits_rad": list(limits)}
     meta.update(stale_after_s=stale_after_s, **(metadata or {}))
-    # The sink process formats the log on the other core: a block written in the loop would
-    # stall a 1 kHz loop for milliseconds (twin/logs/sink.py).
+    # The sink process formats the log on the other core (a block written here stalls 1 kHz)
     writer = LogWriter(log_path, EXTRA_COLUMNS, meta, background=True)
-    pacer = Pacer(rig, pacing, period, stale_after_s)
-    run = _Run(rig, tick, reference, duration, limits, pacer, on_rig)
+    run = _Run(rig, tick, reference, duration, limits, Pacer(rig, pacing, period, stale_after_s),
+               on_rig)  # fmt: skip
     fault, cause, summary, errors, status = _execute(run, writer, timing, realtime)
     if fault is not None:
         prefix = "" if fault.startswith(rig.description) else f"{rig.description}: "

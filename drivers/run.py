@@ -135,9 +135,8 @@ def run_on_device(
     (:func:`twin.simreal.counterparts.compare_with_counterparts`); the verdicts are in
     ``result.metrics["comparison"]``. ``law`` (:data:`twin.configure.LAW_KINDS`) picks the paper's
     law or the LQR+I (linearised at the scenario's pitch set-point, ``lqr_weights`` the
-    diagonals of Q and R); the rig loop runs either compiled. ``on_rig`` loads the law into
-    the rig, which runs it at its own tick (:mod:`drivers.onrig`; a disturbance's voltages
-    are streamed to it); the sidecar's ``controller.location`` says ``"rig"`` or ``"host"``.
+    diagonals of Q and R); the rig loop runs either compiled. ``on_rig``: the rig runs it at
+    its own tick (:mod:`drivers.onrig`); the sidecar's ``controller.location`` says where.
 
     Raises
     ------

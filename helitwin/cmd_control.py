@@ -408,12 +408,9 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         default="telemetry",
         help="on a rig: a period per telemetry sample (default) or per host timer tick",
     )
-    p.add_argument(
-        "--on-rig",
-        action="store_true",
-        help="on a rig: load the controller into the rig, which runs it at its own tick; the "
-        'host streams the references (also [driver] control = "rig" in a rig config)',
-    )
+    on_rig = "on a rig: load the law into the rig, which runs it at its own tick; the host "
+    on_rig += 'streams the references (also [driver] control = "rig" in a rig config)'
+    p.add_argument("--on-rig", action="store_true", help=on_rig)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
 
