@@ -21,6 +21,7 @@ import numpy as np
 from controllers.law import LAWS, Law
 from drivers.device import READ_TIMEOUT_S, Device, DeviceFault, TelemetryTimeout
 from drivers.messages import (
+    PROTOCOL_VERSION,
     TICK_S,
     LawCommit,
     LawLoadAck,
@@ -66,9 +67,12 @@ def load_law(rig: Device, params: np.ndarray, timeout: float = LOAD_TIMEOUT_S) -
         answer = f"{result.name} (result {ack.result})"
         if result not in _RETRIED:
             raise DeviceFault(f"{rig.description}: the rig refused the {name} law: {answer}")
+    hb = rig.heartbeat
+    old = hb is not None and hb.protocol_version < PROTOCOL_VERSION
+    why = f"; it speaks protocol version {hb.protocol_version}" if old and hb else ""
     raise DeviceFault(
         f"{rig.description}: the rig did not acknowledge the {name} law ({len(messages)} "
-        f"frames, {LOAD_ATTEMPTS} attempts, {timeout * 1e3:.0f} ms each): last {answer}"
+        f"frames, {LOAD_ATTEMPTS} attempts, {timeout * 1e3:.0f} ms each): last {answer}{why}"
     )
 
 

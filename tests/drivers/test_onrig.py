@@ -19,7 +19,7 @@ from twin.configs import read_config
 from twin.errors import UserError
 from twin.experiments import run_experiment
 from twin.logs import read_log
-from twin.scenario import Scenario, paper_scenario
+from twin.scenario import Scenario, disturbance_scenario, paper_scenario
 from twin.sim import Twin
 
 from .test_run import STALE_S, WATCHDOG, make_interface
@@ -55,6 +55,21 @@ def test_the_twin_device_runs_the_law_on_the_rig_and_follows_the_twin(tmp_path, 
     assert real.t[0] == 0.0  # t = 0 is the rig law's first tick
     # Rows carry the voltages the rig applied: its first is the law's from the rest pose.
     assert real["v_pitch"][0] > 0.0 and np.all(np.isfinite(real["v_pitch"]))
+
+
+def test_a_disturbance_goes_to_the_rig_as_voltage_offsets(tmp_path, rig):
+    """On the rig the disturbance torques ride on its law's voltages; the integrator rejects
+    them (as in test_run.py's host-side test)."""
+    with open_device({"kind": "twin"}, rig) as device:
+        result = run_on_device(disturbance_scenario(16.0), device, rig, tmp_path, figures=False,
+                               compare=False, on_rig=True)  # fmt: skip
+    log = read_log(result.log)
+    assert log.metadata["timing"]["rig_controller"]["offsets_sent"] > 2
+    hit, late = (log.t > 12.0) & (log.t < 13.0), (log.t > 15.0) & (log.t < 16.0)
+    assert np.max(np.abs(np.degrees(log["pitch"][hit]))) > 1.0
+    assert np.max(np.abs(np.degrees(log["pitch"][late]))) < np.max(
+        np.abs(np.degrees(log["pitch"][hit]))
+    )
 
 
 def test_a_host_run_records_its_location(tmp_path, rig):
