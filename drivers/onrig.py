@@ -113,6 +113,7 @@ class RigLaw:
         self._last: Reference | None = None
         self._offset: VoltageOffset | None = None
         self._n = 0
+        self._sequence = -1  # rig tick of the last sample reported on
 
     def load(self, rig: Device) -> None:
         """Load the law into the rig (:func:`load_law`), before it is enabled."""
@@ -163,6 +164,9 @@ class RigLaw:
         if not sample.status & Status.ON_RIG:
             raise DeviceFault("the rig's controller stopped (telemetry without ON_RIG)")
         c = sample.control
+        if sample.sequence == self._sequence:  # timer pacing: no new sample this period
+            return self._v
+        self._sequence = sample.sequence
         if c is not None:
             self._v = (c.v_pitch, c.v_yaw)
             self.errors_us.append(c.period_error_us)

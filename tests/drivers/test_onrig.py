@@ -157,3 +157,18 @@ def test_the_paper_experiment_on_the_rig_through_the_emulator_follows_the_twin(
     assert 0.0 <= error["p50_ms"] <= error["p99_ms"] <= error["max_ms"]
     loop = result.metrics["loop"]["rig_controller"]
     assert loop["period_error_p99_ms"] == error["p99_ms"] and loop["reports"] > 9000
+
+
+def test_the_loop_line_reports_the_rig_law():
+    from helitwin.cmd_control import _loop_line
+
+    loop = {"periods": 990, "ticks_caught_up": 10, "ticks_lost": 0, "overruns": 0}
+    loop.update(longest_gap_ms=3.0, realtime="SCHED_FIFO 10")
+    rig = {"law": "lqr", "reports": 990, "reports_missing": 2}
+    rig.update(period_error_p50_ms=0.02, period_error_p99_ms=0.061, period_error_max_ms=0.5)
+    line = _loop_line({**loop, "rig_controller": rig})
+    assert line.endswith(
+        "the lqr law ran on the rig: 990 ticks reported (2 lost), its period error (rig clock) "
+        "p50 0.020 / p99 0.061 / max 0.500 ms"
+    )
+    assert "ran on the rig" not in _loop_line(loop)
