@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers import PAPER_TABLE_GAINS, HeliGains
+from controllers.law import Law
 from drivers.device import Device
 from drivers.loop import STALE_AFTER_S, Controller, Pacing, run_loop
 from drivers.onrig import RigLaw
@@ -145,6 +146,8 @@ def run_on_device(
     UserError
         For an initial pose: a physical rig starts where it is.
     """
+    if on_rig and pacing != "telemetry":  # the rig paces its law; the host loop only logs
+        raise UserError("--pacing timer: with --on-rig the rig paces its own law (the host logs)")
     if scenario.pitch0 is not None or scenario.yaw0 != 0.0:
         raise UserError("a rig starts where it is (its rest pose): drop the initial pose flags")
     gains = gains if gains is not None else PAPER_TABLE_GAINS
@@ -161,10 +164,7 @@ def run_on_device(
     log_path = out / "log.csv"
     meta = _metadata(scenario, device, rig, controller_metadata(heli, options), pacing)
     meta["controller"]["location"] = "rig" if on_rig else "host"
-    rig_law = None
-    if on_rig:
-        offset = controller.voltages if isinstance(controller, InputDisturbance) else None
-        rig_law = RigLaw(heli, offset)
+    rig_law = _rig_law(heli, controller) if on_rig else None
     refs = (scenario.pitch_ref, scenario.yaw_ref)
 
     def reference(t: float) -> tuple[float, float]:
@@ -189,6 +189,13 @@ def run_on_device(
     if figures:
         result.figures = write_figures(log_path, out, rig.params)
     return result
+
+
+def _rig_law(law: Law, controller: Controller) -> RigLaw:
+    """The law to load into the rig, with the disturbance's voltages if ``controller`` has
+    them."""
+    offset = controller.voltages if isinstance(controller, InputDisturbance) else None
+    return RigLaw(law, offset)
 
 
 def _metadata(

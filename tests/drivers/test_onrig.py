@@ -131,6 +131,15 @@ def test_on_rig_needs_a_rig(tmp_path, capsys):
     assert err == ["helitwin: error: --on-rig: the law runs on a rig; name one with --rig"]
 
 
+def test_on_rig_takes_no_timer_pacing(tmp_path, capsys):
+    argv = ["run", "paper", "--rig", "twin", "--on-rig", "--pacing", "timer", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "helitwin: error: --pacing timer: with --on-rig the rig paces its own law (the host logs)"
+    ]
+
+
 def test_the_driver_table_names_where_the_law_runs():
     doc = {"rig": {"name": "lab"}, "driver": {"kind": "twin", "control": "rig"}}
     assert read_config(doc)[3]["control"] == "rig"
