@@ -65,9 +65,10 @@ DEFAULT_DECIMATION = {"slcan": 1, "serial": 1}
 MAX_CATCH_UP_TICKS = 100  # a stall longer than this (ticks) restarts the pacing clock
 TX_BUFFER_LIMIT_BYTES = 8192  # bytes queued for a host that does not read before dropping
 _READ_CHUNK_BYTES = 4096
-# The last this much (s) before each tick is spent polling the clock rather than asleep: a
-# sleep here wakes 50 us late at the median, 180 us at p99, even at SCHED_FIFO (2-core machine
-# under load, 2026-12-16), and a rig's timer interrupt is not late. Costs ~20 % of a core.
+# While the rig's own law runs, the last this much (s) before each tick is spent polling the
+# clock rather than asleep: a sleep here wakes 50 us late at the median, 180 us at p99, even at
+# SCHED_FIFO (2-core machine under load, 2026-12-16), and a rig's timer interrupt is not late.
+# Costs ~20 % of a core, so the host-driven ticks (no law on the rig) sleep as before.
 SPIN_S = 0.0002
 
 
@@ -216,7 +217,8 @@ class Emulator:
     realtime
         Run the ticks at real-time priority where the OS allows (:meth:`run`).
     spin_s
-        Poll the clock for the last this long (s) before each tick instead of sleeping.
+        While the rig's law runs, poll the clock for the last this long (s) before each tick
+        instead of sleeping.
 
     Examples
     --------
@@ -349,10 +351,11 @@ class Emulator:
                         self.stats.ended = f"disconnected {disconnect} s after enable"
                         break
                 due = start_tick + math.floor(elapsed / dt)
-                if due <= tick:  # sleep to SPIN_S before the tick, then spin: on time
+                if due <= tick:  # the rig's law: sleep to SPIN_S before the tick, then spin
                     wait = t0 + (tick - start_tick + 1) * dt - now
-                    if wait > self.spin_s:
-                        time.sleep(wait - self.spin_s)
+                    spin = self.spin_s if fw.on_rig else 0.0
+                    if wait > spin:
+                        time.sleep(wait - spin)
                     continue
                 if due - tick > MAX_CATCH_UP_TICKS:
                     self.stats.stalls += 1

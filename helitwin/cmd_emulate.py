@@ -86,7 +86,6 @@ def _seconds(text: str) -> float:
 def cmd_emulate(args: argparse.Namespace) -> int:
     """Run the emulator (handler of ``helitwin emulate``); returns the exit code."""
     from drivers.emulator import Emulator, LinkFaults
-    from drivers.realtime import RealtimeSection
     from twin.rig import load_rig
     from twin.sim import Twin
 
@@ -117,17 +116,13 @@ def cmd_emulate(args: argparse.Namespace) -> int:
         with emu:
             print(f"device {emu.device}", flush=True)
             # The rig's firmware runs on a microcontroller of its own: a busy host must not
-            # stall it, so it gets the loop's real-time priority where the OS allows.
-            with RealtimeSection() as rt:
-                stats = emu.run(duration_s=args.duration, stop=stop)
+            # stall it, so it gets the loop's real-time priority where the OS allows
+            # (Emulator.run; what it got is stats.realtime).
+            stats = emu.run(duration_s=args.duration, stop=stop)
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)
-    summary: dict[str, Any] = {
-        "transport": args.transport,
-        **stats.as_dict(),
-        "realtime": rt.done,
-    }
+    summary: dict[str, Any] = {"transport": args.transport, **stats.as_dict()}
     print(f"emulator: {json.dumps(summary)}", file=sys.stderr, flush=True)
     return 0
 
