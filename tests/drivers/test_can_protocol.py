@@ -5,24 +5,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from drivers import can_protocol as cp
-from drivers.messages import (
-    PROTOCOL_VERSION,
-    ClearFaults,
-    Command,
-    ControlTelemetry,
-    Estop,
-    Fault,
-    Heartbeat,
-    LawChunk,
-    LawCommit,
-    LawLoadAck,
-    LawLoadBegin,
-    LoadResult,
-    Reference,
-    Status,
-    Telemetry,
-    VoltageOffset,
-)
+from drivers import messages as msg
+from drivers.messages import ClearFaults, Command, Estop, Fault, Heartbeat, Status, Telemetry
 
 
 def test_ids_follow_odrive_layout():
@@ -133,31 +117,31 @@ def test_command_round_trip(seq, mv_pitch, mv_yaw, enable):
 def test_reference_golden_bytes():
     # 0.5 rad = 500000 urad = 0x0007A120 -> 20 a1 07 00; -1.25 rad = -1250000 urad
     # = 0xFFECED30 -> 30 ed ec ff; node 1, command 0x0D -> id 0x02D
-    arb, data = cp.encode(Reference(0.5, -1.25))
+    arb, data = cp.encode(msg.Reference(0.5, -1.25))
     assert (arb, data) == (0x02D, bytes.fromhex("20a10700 30edecff"))
-    assert cp.decode(arb, data) == Reference(0.5, -1.25)
+    assert cp.decode(arb, data) == msg.Reference(0.5, -1.25)
 
 
 def test_law_load_golden_bytes():
     # begin: law 1, count 33 = 0x0021; chunk 2 carries 6 bytes after the index 0x0002;
     # commit: count 33, CRC 0x12345678; ack: result 5 (BAD_CRC), law 1, count 33, CRC.
-    assert cp.encode(LawLoadBegin(1, 33)) == (0x02C, bytes.fromhex("01 2100"))
-    chunk = LawChunk(2, bytes.fromhex("0102030405ff"))
+    assert cp.encode(msg.LawLoadBegin(1, 33)) == (0x02C, bytes.fromhex("01 2100"))
+    chunk = msg.LawChunk(2, bytes.fromhex("0102030405ff"))
     assert cp.encode(chunk) == (0x030, bytes.fromhex("0200 0102030405ff"))
-    assert cp.encode(LawCommit(33, 0x12345678)) == (0x031, bytes.fromhex("2100 78563412"))
-    ack = LawLoadAck(int(LoadResult.BAD_CRC), 1, 33, 0x12345678)
+    assert cp.encode(msg.LawCommit(33, 0x12345678)) == (0x031, bytes.fromhex("2100 78563412"))
+    ack = msg.LawLoadAck(int(msg.LoadResult.BAD_CRC), 1, 33, 0x12345678)
     assert cp.encode(ack) == (0x032, bytes.fromhex("05 01 2100 78563412"))
-    for m in (LawLoadBegin(1, 33), chunk, LawCommit(33, 0x12345678), ack):
+    for m in (msg.LawLoadBegin(1, 33), chunk, msg.LawCommit(33, 0x12345678), ack):
         assert cp.decode(*cp.encode(m)) == m
 
 
 def test_voltage_offset_and_control_telemetry_golden_bytes():
     # 12.5 V = 12500 mV = 0x30D4; -3.8 V = -3800 mV = 0xF128; law tick 70000 mod 2^16 = 0x1170;
     # period error -45 us = 0xFFD3
-    assert cp.encode(VoltageOffset(12.5, -3.8)) == (0x033, bytes.fromhex("d430 28f1"))
-    arb, data = cp.encode(ControlTelemetry(70000, 12.5, -3.8, -45))
+    assert cp.encode(msg.VoltageOffset(12.5, -3.8)) == (0x033, bytes.fromhex("d430 28f1"))
+    arb, data = cp.encode(msg.ControlTelemetry(70000, 12.5, -3.8, -45))
     assert (arb, data) == (0x034, bytes.fromhex("d430 28f1 7011 d3ff"))
-    assert cp.decode(arb, data) == ControlTelemetry(70000 % 65536, 12.5, -3.8, -45)
+    assert cp.decode(arb, data) == msg.ControlTelemetry(70000 % 65536, 12.5, -3.8, -45)
 
 
 def test_on_rig_status_and_law_fault_bits():
@@ -166,7 +150,7 @@ def test_on_rig_status_and_law_fault_bits():
     assert data[7] == 0x45
     # Heartbeat byte 1: bit 10 fault_law -> 0x04
     _, data = cp.encode(Heartbeat(2, int(Fault.LAW), 0, 0, 1))
-    assert data[1] == 0x04 and data[7] == PROTOCOL_VERSION == 2
+    assert data[1] == 0x04 and data[7] == msg.PROTOCOL_VERSION == 2
 
 
 def test_ack_with_an_unknown_result_is_refused():
@@ -189,5 +173,5 @@ def test_on_rig_decoders_of_the_right_length_never_raise_anything_else(cmd, data
 
 @given(st.integers(-(2**31), 2**31 - 1), st.integers(-(2**31), 2**31 - 1))
 def test_reference_round_trip(urad_pitch, urad_yaw):
-    m = Reference(urad_pitch / 1e6, urad_yaw / 1e6)
+    m = msg.Reference(urad_pitch / 1e6, urad_yaw / 1e6)
     assert cp.decode(*cp.encode(m)) == m

@@ -7,20 +7,9 @@ import pytest
 
 from controllers import PAPER_TABLE_GAINS
 from controllers.law import LAWS
+from drivers import messages as msg
 from drivers.firmware import COMMAND_TIMEOUT_S, Firmware
-from drivers.messages import (
-    ClearFaults,
-    Command,
-    ControlTelemetry,
-    DeviceState,
-    Estop,
-    Fault,
-    LoadResult,
-    Reference,
-    Status,
-    Telemetry,
-    VoltageOffset,
-)
+from drivers.messages import ClearFaults, Command, DeviceState, Estop, Fault, Status, Telemetry
 from drivers.upload import load_messages
 from twin.calibration import EncoderCalibration
 from twin.configure import make_law
@@ -91,7 +80,7 @@ def rig_firmware(rig, law) -> Firmware:
     )
     for m in load_messages(law.kernel_arrays[0]):
         fw.receive(m, 0.0)
-    assert [a.result for a in fw.replies()] == [LoadResult.OK]
+    assert [a.result for a in fw.replies()] == [msg.LoadResult.OK]
     fw.receive(Command(1, 0.0, 0.0, True), 0.0)
     return fw
 
@@ -102,22 +91,22 @@ def test_the_rig_runs_the_law_as_its_python_class_does(rig, law):
     refs = (math.radians(5.0), math.radians(20.0))
     counts = [(0, 0), (3, 1), (9, 4), (20, 12), (33, 25), (50, 41)]
     law.reset(*cal.angles(*counts[0]))
-    fw.receive(Reference(*refs), 0.001)
+    fw.receive(msg.Reference(*refs), 0.001)
     vmax = (rig.params.v_pitch_max, rig.params.v_yaw_max)
     for k, (pc, yc) in enumerate(counts):
         report = fw.control(pc, yc, late_s=20e-6)
         vp, vy = law.update(*cal.angles(pc, yc), *refs)
         expected = (max(-vmax[0], min(vmax[0], vp)), max(-vmax[1], min(vmax[1], vy)))
-        assert report == ControlTelemetry(k, *expected, 20)
+        assert report == msg.ControlTelemetry(k, *expected, 20)
         assert fw.tick(0.001 * (k + 2)) == expected
         assert fw.status & Status.ON_RIG
-        fw.receive(Reference(*refs), 0.001 * (k + 2))  # feeds the watchdog
+        fw.receive(msg.Reference(*refs), 0.001 * (k + 2))  # feeds the watchdog
 
 
 def test_an_offset_rides_on_the_law_before_the_clamp(rig, law):
     fw = rig_firmware(rig, law)
-    fw.receive(Reference(0.0, 0.0), 0.0)
-    fw.receive(VoltageOffset(100.0, -1.0), 0.0)
+    fw.receive(msg.Reference(0.0, 0.0), 0.0)
+    fw.receive(msg.VoltageOffset(100.0, -1.0), 0.0)
     report = fw.control(0, 0)
     assert report is not None and report.v_pitch == rig.params.v_pitch_max
     assert fw.status & Status.CLAMPED
@@ -125,13 +114,13 @@ def test_an_offset_rides_on_the_law_before_the_clamp(rig, law):
 
 def test_references_feed_the_watchdog_and_a_command_takes_the_motors_back(rig, law):
     fw = rig_firmware(rig, law)
-    fw.receive(Reference(0.0, 0.0), 0.0)
+    fw.receive(msg.Reference(0.0, 0.0), 0.0)
     fw.control(0, 0)
     assert fw.tick(COMMAND_TIMEOUT_S) != (0.0, 0.0) and not fw.faults
     fw.receive(Command(2, 1.0, 2.0, True), COMMAND_TIMEOUT_S)
     assert fw.control(0, 0) is None and fw.tick(COMMAND_TIMEOUT_S) == (1.0, 2.0)
     assert not fw.status & Status.ON_RIG
-    fw.receive(Reference(0.0, 0.0), 0.06)
+    fw.receive(msg.Reference(0.0, 0.0), 0.06)
     fw.control(0, 0)
     assert fw.tick(0.06 + COMMAND_TIMEOUT_S + 0.001) == (0.0, 0.0)  # no more References
     assert fw.faults == Fault.WATCHDOG and fw.control(0, 0) is None
@@ -140,12 +129,12 @@ def test_references_feed_the_watchdog_and_a_command_takes_the_motors_back(rig, l
 def test_references_are_refused_without_a_law_or_while_idle(rig, law):
     fw = Firmware(24.0, 15.0, calibration=EncoderCalibration.from_params(rig.params))
     fw.receive(Command(1, 0.0, 0.0, True), 0.0)
-    fw.receive(Reference(0.0, 0.0), 0.01)  # no law: refused, does not feed the watchdog
+    fw.receive(msg.Reference(0.0, 0.0), 0.01)  # no law: refused, does not feed the watchdog
     assert fw.control(0, 0) is None and fw.references_refused == 1
     assert fw.tick(COMMAND_TIMEOUT_S + 0.001) == (0.0, 0.0) and fw.faults == Fault.WATCHDOG
     fw = rig_firmware(rig, law)
     fw.receive(Command(2, 0.0, 0.0, False), 0.0)
-    fw.receive(Reference(0.0, 0.0), 0.0)  # idle: refused
+    fw.receive(msg.Reference(0.0, 0.0), 0.0)  # idle: refused
     assert fw.control(0, 0) is None and fw.state == DeviceState.IDLE
 
 
@@ -153,14 +142,14 @@ def test_a_load_is_refused_while_enabled(rig, law):
     fw = rig_firmware(rig, law)
     for m in load_messages(law.kernel_arrays[0]):
         fw.receive(m, 0.0)
-    assert [a.result for a in fw.replies()] == [LoadResult.BUSY]
+    assert [a.result for a in fw.replies()] == [msg.LoadResult.BUSY]
 
 
 def test_a_law_that_gives_nan_latches_a_fault(rig, law):
     fw = rig_firmware(rig, law)
     assert fw.law.params is not None
     fw.law.params[1:] = np.nan  # past the load's checks: what a broken law would do
-    fw.receive(Reference(0.0, 0.0), 0.0)
+    fw.receive(msg.Reference(0.0, 0.0), 0.0)
     assert fw.control(0, 0) is None
     assert fw.faults == Fault.LAW and fw.tick(0.001) == (0.0, 0.0)
     assert fw.telemetry(1, 0, 0).faults == Fault.LAW

@@ -6,22 +6,9 @@ from cobs import cobs
 from hypothesis import given
 from hypothesis import strategies as st
 
+from drivers import messages as msg
 from drivers import serial_protocol as sp
-from drivers.messages import (
-    ClearFaults,
-    Command,
-    ControlTelemetry,
-    Estop,
-    Heartbeat,
-    LawChunk,
-    LawCommit,
-    LawLoadAck,
-    LawLoadBegin,
-    LoadResult,
-    Reference,
-    Telemetry,
-    VoltageOffset,
-)
+from drivers.messages import ClearFaults, Command, Estop, Heartbeat, Telemetry
 
 
 def crc16_xmodem_bitwise(data: bytes) -> int:
@@ -177,38 +164,38 @@ def test_reference_golden_golden():
     payload = bytes.fromhex("0d 0500 20a10700 30edecff")
     crc = crc16_xmodem_bitwise(payload)
     expected = bytes.fromhex("03 0d 05 04 20 a1 07 07 30 ed ec ff") + struct.pack(">H", crc)
-    assert sp.encode(Reference(0.5, -1.25), seq=5) == expected + b"\x00"
+    assert sp.encode(msg.Reference(0.5, -1.25), seq=5) == expected + b"\x00"
 
 
 def test_law_load_golden_frames():
-    assert sp.encode(LawLoadBegin(1, 33), seq=1) == _golden("0c 0100 01 2100")
-    chunk = LawChunk(2, bytes.fromhex("0102030405ff"))
+    assert sp.encode(msg.LawLoadBegin(1, 33), seq=1) == _golden("0c 0100 01 2100")
+    chunk = msg.LawChunk(2, bytes.fromhex("0102030405ff"))
     assert sp.encode(chunk, seq=2) == _golden("10 0200 0200 0102030405ff")
-    assert sp.encode(LawCommit(33, 0x12345678), seq=3) == _golden("11 0300 2100 78563412")
-    ack = LawLoadAck(int(LoadResult.NOT_FINITE), 0, 30, 0xDEADBEEF)
+    assert sp.encode(msg.LawCommit(33, 0x12345678), seq=3) == _golden("11 0300 2100 78563412")
+    ack = msg.LawLoadAck(int(msg.LoadResult.NOT_FINITE), 0, 30, 0xDEADBEEF)
     assert sp.encode(ack, seq=4) == _golden("12 0400 06 00 1e00 efbeadde")
 
 
 def test_offset_and_control_telemetry_golden_frames():
-    assert sp.encode(VoltageOffset(12.5, -3.8), seq=6) == _golden("13 0600 d430 28f1")
-    ct = ControlTelemetry(70000, 12.5, -3.8, -45)  # law tick 70000 = 0x00011170, error 0xFFD3
+    assert sp.encode(msg.VoltageOffset(12.5, -3.8), seq=6) == _golden("13 0600 d430 28f1")
+    ct = msg.ControlTelemetry(70000, 12.5, -3.8, -45)  # law tick 70000 = 0x00011170, error 0xFFD3
     assert sp.encode(ct, seq=7) == _golden("14 0700 70110100 d430 28f1 d3ff")
 
 
 def test_decoder_reads_on_rig_frames_and_refuses_a_bad_ack():
     msgs = [
-        Reference(0.5, -1.25),
-        LawLoadBegin(0, 30),
-        LawChunk(0, bytes(6)),
-        LawCommit(30, 7),
-        LawLoadAck(0, 0, 30, 7),
-        VoltageOffset(0.001, -0.002),
-        ControlTelemetry(1, 2.0, -3.0, 12),
+        msg.Reference(0.5, -1.25),
+        msg.LawLoadBegin(0, 30),
+        msg.LawChunk(0, bytes(6)),
+        msg.LawCommit(30, 7),
+        msg.LawLoadAck(0, 0, 30, 7),
+        msg.VoltageOffset(0.001, -0.002),
+        msg.ControlTelemetry(1, 2.0, -3.0, 12),
     ]
     d = sp.FrameDecoder()
     got = d.feed(b"".join(sp.encode(m, seq=i) for i, m in enumerate(msgs)))
     assert [m for _, m in got] == msgs
-    d.feed(_golden("12 0800 07 00 1e00 efbeadde"))  # result 7: no such LoadResult
+    d.feed(_golden("12 0800 07 00 1e00 efbeadde"))  # result 7: no such msg.LoadResult
     assert d.stats.bad_value == 1 and d.stats.frames == len(msgs)
 
 
