@@ -181,3 +181,16 @@ def test_the_loop_line_reports_the_rig_law():
         "p50 0.020 / p99 0.061 / max 0.500 ms"
     )
     assert "ran on the rig" not in _loop_line(loop)
+
+
+def test_a_lost_link_ends_an_on_rig_run_in_one_line(tmp_path, emulator, capsys):
+    """The emulator closes the link 1 s after the enable: one line, the log kept to there."""
+    emu = emulator("--transport", "serial", "--disconnect-after", "1")
+    out = tmp_path / "run"
+    argv = ["run", "paper", "--rig", f"serial:{emu.device}", "--on-rig", "--duration", "5"]
+    assert main([*argv, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("helitwin: error:") and "0 V" in err[0], err
+    log = read_log(out / "log.csv")
+    assert log.metadata["controller"]["location"] == "rig"
+    assert log.metadata["status"].startswith("fault") and 0.5 < log.t[-1] < 1.5
