@@ -9,13 +9,16 @@ import re
 import numpy as np
 import pytest
 
+from controllers import PAPER_TABLE_GAINS
 from drivers.device import DeviceFault, LifecycleState
 from drivers.factory import open_device
-from drivers.messages import Command, LawCommit, Message
+from drivers.messages import Command, Fault, LawCommit, Message, Status
+from drivers.onrig import RigLaw
 from drivers.run import run_on_device
 from drivers.twin_device import TwinDevice
 from helitwin.cli import main
 from twin.configs import read_config
+from twin.configure import make_law
 from twin.errors import UserError
 from twin.experiments import run_experiment
 from twin.logs import read_log
@@ -194,3 +197,20 @@ def test_a_lost_link_ends_an_on_rig_run_in_one_line(tmp_path, emulator, capsys):
     log = read_log(out / "log.csv")
     assert log.metadata["controller"]["location"] == "rig"
     assert log.metadata["status"].startswith("fault") and 0.5 < log.t[-1] < 1.5
+
+
+@pytest.mark.parametrize("transport", ["serial", "slcan"])
+def test_a_silent_host_stops_the_rig_law_at_the_watchdog(emulator, rig, transport):
+    """The rig's law drives the motors only while References keep coming."""
+    emu = emulator("--transport", transport)
+    law = RigLaw(make_law("paper", rig.params, PAPER_TABLE_GAINS))
+    with make_interface(transport, emu.device, rig) as device:
+        device.start_reader()
+        law.load(device)
+        device.activate()
+        first = law.start(device, 0.0, 0.0)
+        assert first.status & Status.ON_RIG
+        for _ in range(150):  # 150 ms of reading, no Reference
+            sample = device.read(0.05)
+        assert sample.faults & Fault.WATCHDOG and not sample.enabled
+        assert not sample.status & Status.ON_RIG
