@@ -13,6 +13,7 @@ from drivers.device import DeviceFault
 from drivers.factory import open_device
 from drivers.run import run_on_device
 from drivers.serial_device import SerialDevice
+from twin.errors import UserError
 from twin.ident.plan import IdentSpec, ident_scenario
 from twin.logs import read_log
 
@@ -79,3 +80,15 @@ def test_a_staircase_on_a_rig_logs_its_set_points_and_gives_a_curve(tmp_path, ca
     scale = curves["fits"]["pitch"]["curve_scale_p"]
     assert abs(scale["value"] - 1.0) <= max(scale["ci95"], 0.005), scale
     assert (out / "curve.toml").read_text().startswith("[propellers]")
+
+
+def test_an_ident_run_is_refused_on_rig_before_anything_is_enabled(tmp_path, rig):
+    """The protocol streams set-points and offsets, not schedule rows: one line, no run."""
+    scenario = ident_scenario(
+        IdentSpec("prbs", settle=1.0, duration=2.0), rig.params.control_period
+    )
+    with open_device({"kind": "twin"}, rig) as interface:
+        with pytest.raises(UserError, match="run ident --on-rig"):
+            run_on_device(scenario, interface, rig, tmp_path / "rig", on_rig=True)
+        assert interface.twin.applied == (0.0, 0.0)
+    assert not (tmp_path / "rig" / "log.csv").exists()
