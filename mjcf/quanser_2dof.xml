@@ -22,6 +22,18 @@
     <numeric name="yaw_encoder_cpr" data="8192"/>     <!-- counts/rev: 2048 lines x 4 (quadrature) -->
     <numeric name="pitch_encoder_sign" data="1"/>     <!-- +1: counts increase nose up -->
     <numeric name="yaw_encoder_sign" data="1"/>       <!-- +1: counts increase with positive yaw -->
+    <!-- Thrust curves, V_eff = curve(V) per rotor (README.md, "Thrust curves"): curve 0 linear
+         (V_eff = V), 1 quadratic (dead band V0, V_ref), 2 the measured table of V, V_eff pairs. -->
+    <numeric name="pitch_curve" data="0"/>
+    <numeric name="pitch_curve_table" data="0 0"/>    <!-- V, V_eff pairs (curve 2) -->
+    <numeric name="pitch_dead_band" data="0"/>        <!-- V: V0 (curve 1) -->
+    <numeric name="pitch_v_ref" data="24"/>           <!-- V: V_ref (curve 1); V_eff = V at 24 V -->
+    <numeric name="pitch_curve_scale" data="1"/>      <!-- on the table's V_eff (curve 2) -->
+    <numeric name="yaw_curve" data="0"/>
+    <numeric name="yaw_curve_table" data="0 0"/>
+    <numeric name="yaw_dead_band" data="0"/>
+    <numeric name="yaw_v_ref" data="15"/>             <!-- V: V_eff = V at the 15 V limit -->
+    <numeric name="yaw_curve_scale" data="1"/>
   </custom>
 
   <default>

@@ -16,6 +16,7 @@ from typing import Any
 
 from twin.errors import UserError
 from twin.parameters import ALIASES, DRIVER_KEYS, DRIVER_KINDS, PARAMETERS, SECTIONS, Param
+from twin.thrust import as_curve
 
 __all__ = ["check", "check_consistency", "expand", "read_config"]
 
@@ -118,11 +119,13 @@ def check(value: Any, param: Param, field: str) -> Any:
     elif param.kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise UserError(f"{field} must be an integer, got {value!r}")
+    elif param.kind is tuple:  # a thrust curve: a name, or a table of [V, V_eff] rows
+        value = as_curve(value)
     elif not isinstance(value, str):
         raise UserError(f"{field} must be a string, got {value!r}")
     problem = param.check(value)
     if problem:
-        unit = f" ({param.unit})" if param.unit else ""
+        unit = f" ({param.unit})" if param.unit and param.kind is not tuple else ""
         raise UserError(f"{field} must be {problem}{unit}, got {value!r}")
     return value
 
@@ -139,6 +142,12 @@ def check_consistency(p: Mapping[str, Any], where: str) -> None:
             f"the body's own yaw inertia I_zz = J_eq_p = {roll} kg m^2 (the yoke's share must "
             "be positive)"
         )
+    for rotor, axis, limit in (("pitch", "p", "v_pitch_max"), ("yaw", "y", "v_yaw_max")):
+        if p[f"{rotor}_curve"] == "quadratic" and p[f"dead_band_{axis}"] >= p[limit]:
+            raise UserError(
+                f"{where}: propellers.dead_band_{axis} ({p[f'dead_band_{axis}']} V) must be "
+                f"below limits.{limit} ({p[limit]} V): the {rotor} rotor would never thrust"
+            )
     ratio = p["control_rate"] * p["timestep"]
     n = round(1.0 / ratio)
     if n < 1 or abs(n * ratio - 1.0) > 1e-9:

@@ -14,6 +14,8 @@ from typing import Any
 
 import mujoco
 
+from twin.thrust import curve_problem
+
 __all__ = [
     "ALIASES",
     "DRIVER_KEYS",
@@ -39,7 +41,7 @@ class Param:
     """One rig parameter: where it lives in a config file, its unit and its valid range."""
 
     section: str
-    kind: type
+    kind: type  # float, int, str, or tuple: a thrust curve (a name or a table)
     unit: str
     doc: str
     check: Callable[[Any], str | None] = lambda v: None
@@ -101,6 +103,47 @@ PARAMETERS: dict[str, Param] = {
     "K_yp": Param("propellers", float, "N m/V", "yaw torque per pitch-motor volt", _non_negative),
     "r_p": Param("propellers", float, "m", "pitch rotor arm from the pitch axis", _positive),
     "r_y": Param("propellers", float, "m", "yaw rotor arm from the pitch axis", _positive),
+    # Thrust curves (twin/thrust.py): each rotor's torques are its K times V_eff = curve(V).
+    "pitch_curve": Param(
+        "propellers",
+        tuple,
+        "V",
+        "pitch rotor's thrust curve: 'linear' (V_eff = V), 'quadratic' or [[V, V_eff], ...]",
+        curve_problem,
+    ),
+    "yaw_curve": Param(
+        "propellers",
+        tuple,
+        "V",
+        "yaw rotor's thrust curve: 'linear' (V_eff = V), 'quadratic' or [[V, V_eff], ...]",
+        curve_problem,
+    ),
+    "dead_band_p": Param(
+        "propellers", float, "V", "quadratic pitch curve's dead band V0", _non_negative
+    ),
+    "v_ref_p": Param(
+        "propellers",
+        float,
+        "V",
+        "quadratic pitch curve's V_ref: V_eff = sign(V) max(|V| - V0, 0)^2 / V_ref",
+        _positive,
+    ),
+    "dead_band_y": Param(
+        "propellers", float, "V", "quadratic yaw curve's dead band V0", _non_negative
+    ),
+    "v_ref_y": Param(
+        "propellers",
+        float,
+        "V",
+        "quadratic yaw curve's V_ref: V_eff = sign(V) max(|V| - V0, 0)^2 / V_ref",
+        _positive,
+    ),
+    "curve_scale_p": Param(
+        "propellers", float, "", "scale on the pitch curve's table V_eff", _positive
+    ),
+    "curve_scale_y": Param(
+        "propellers", float, "", "scale on the yaw curve's table V_eff", _positive
+    ),
     "v_pitch_max": Param("limits", float, "V", "pitch motor voltage limit (+-)", _positive),
     "v_yaw_max": Param("limits", float, "V", "yaw motor voltage limit (+-)", _positive),
     "pitch_min": Param("limits", float, "rad", "lower pitch hardware stop (rest pose)", _finite),

@@ -42,6 +42,7 @@ from twin.parameters import (
     SECTIONS,
     Param,
 )
+from twin.thrust import CURVE_CODES, TABLE, Curve
 
 __all__ = [
     "PARAMETERS",
@@ -82,6 +83,14 @@ class RigParams:
     K_yp: float
     r_p: float
     r_y: float
+    pitch_curve: Curve
+    yaw_curve: Curve
+    dead_band_p: float
+    v_ref_p: float
+    dead_band_y: float
+    v_ref_y: float
+    curve_scale_p: float
+    curve_scale_y: float
     v_pitch_max: float
     v_yaw_max: float
     pitch_min: float
@@ -140,6 +149,14 @@ class RigParams:
             K_yp=float(pm.gear[5]),
             r_p=r_p,
             r_y=r_y,
+            pitch_curve=_curve(model, "pitch"),
+            yaw_curve=_curve(model, "yaw"),
+            dead_band_p=numeric("pitch_dead_band"),
+            v_ref_p=numeric("pitch_v_ref"),
+            dead_band_y=numeric("yaw_dead_band"),
+            v_ref_y=numeric("yaw_v_ref"),
+            curve_scale_p=numeric("pitch_curve_scale"),
+            curve_scale_y=numeric("yaw_curve_scale"),
             v_pitch_max=float(pm.ctrlrange[1]),
             v_yaw_max=float(ym.ctrlrange[1]),
             pitch_min=float(pitch_range[0]),
@@ -199,6 +216,41 @@ def _input_delay(model: mujoco.MjModel, actuator: int) -> float:
     delay = float(model.actuator_delay[actuator])
     step = float(model.opt.timestep)
     return math.ceil(delay / step - 1e-9) * step if delay > 0 else 0.0
+
+
+def _curve(model: mujoco.MjModel, rotor: str) -> Curve:
+    """A rotor's thrust curve: its name, or its table of (V, V_eff) rows (V)."""
+    code = round(float(model.numeric(f"{rotor}_curve").data[0]))
+    if code != TABLE:
+        return next(name for name, c in CURVE_CODES.items() if c == code)
+    data = [float(x) for x in model.numeric(f"{rotor}_curve_table").data]
+    return tuple((data[i], data[i + 1]) for i in range(0, len(data), 2))
+
+
+def _set_numeric(spec: mujoco.MjSpec, key: str, data: list[float]) -> None:
+    numeric = spec.numeric(key)
+    numeric.data = data
+    numeric.size = len(data)
+
+
+def _apply_curves(spec: mujoco.MjSpec, p: Mapping[str, Any]) -> None:
+    """Write both rotors' thrust curves into the spec's numerics (read back by ``_curve``)."""
+    for rotor, axis in (("pitch", "p"), ("yaw", "y")):
+        curve = p[f"{rotor}_curve"]
+        named = isinstance(curve, str)
+        _set_numeric(spec, f"{rotor}_curve", [float(CURVE_CODES[curve] if named else TABLE)])
+        table = [0.0, 0.0] if named else [float(x) for row in curve for x in row]
+        _set_numeric(spec, f"{rotor}_curve_table", table)
+        for key in ("dead_band", "v_ref", "curve_scale"):
+            _set_numeric(spec, f"{rotor}_{key}", [float(p[f"{key}_{axis}"])])
+        # ctrl is V_eff, which a curve may take beyond the voltage limit: the callers clip
+        # the voltage itself, before the curve (ctrlrange keeps the limit, read back).
+        limited = (
+            mujoco.mjtLimited.mjLIMITED_TRUE
+            if curve == "linear"
+            else mujoco.mjtLimited.mjLIMITED_FALSE
+        )
+        spec.actuator(f"{rotor}_motor").ctrllimited = limited
 
 
 def _locked_range(model: mujoco.MjModel, joint: str) -> tuple[float, float]:
@@ -305,6 +357,7 @@ def _apply(spec: mujoco.MjSpec, p: Mapping[str, Any]) -> None:
         ("yaw_encoder_sign", p["yaw_sign"]),
     ):
         spec.numeric(key).data = [float(value)]
+    _apply_curves(spec, p)
     spec.option.timestep = p["timestep"]
     spec.option.integrator = INTEGRATORS[p["integrator"]]
     if p["locked_axis"] != "none":
@@ -411,6 +464,8 @@ def rig_to_toml(params: RigParams, driver: Mapping[str, Any] | None = None) -> s
             value = values[key]
             if isinstance(value, str):
                 text = f'"{value}"'
+            elif isinstance(value, tuple):  # a thrust curve's table
+                text = "[" + ", ".join(f"[{x!r}, {y!r}]" for x, y in value) + "]"
             elif isinstance(value, float):
                 text = f"{value:.15g}"
                 text = text if any(c in text for c in ".en") else text + ".0"

@@ -19,6 +19,7 @@ from twin.calibration import EncoderCalibration, angle_to_counts, quantized_angl
 from twin.disturbance import PiecewiseConstant
 from twin.errors import UserError
 from twin.rig import Rig, RigParams, load_rig
+from twin.thrust import ThrustCurve
 
 __all__ = ["Twin", "axis_addresses"]
 
@@ -76,6 +77,8 @@ class Twin:
         self.dt = self.params.control_period
         self.substeps = self.params.substeps
         self._vmax = (self.params.v_pitch_max, self.params.v_yaw_max)
+        curves = ThrustCurve.of(self.params, "p"), ThrustCurve.of(self.params, "y")
+        self._curves = None if all(c.linear for c in curves) else curves
         adr = axis_addresses(self.model)
         self._qadr = {"pitch": adr["qpos_p"], "yaw": adr["qpos_y"]}
         self._vadr = {"pitch": adr["dof_p"], "yaw": adr["dof_y"]}
@@ -222,7 +225,8 @@ class Twin:
         """Apply voltages (V) for one control period; return the voltages actually applied.
 
         Voltages beyond the rig's limits are clipped (``self.clipped`` says so). NaN is
-        refused: a controller that produces it must not reach the motors.
+        refused: a controller that produces it must not reach the motors. The motors'
+        ``ctrl`` is each rotor's thrust curve at its clipped voltage (:mod:`twin.thrust`).
         """
         vp_max, vy_max = self._vmax
         if v_pitch != v_pitch or v_yaw != v_yaw:  # NaN check without a function call
@@ -231,8 +235,12 @@ class Twin:
         vy = vy_max if v_yaw > vy_max else (-vy_max if v_yaw < -vy_max else v_yaw)
         self.clipped = vp != v_pitch or vy != v_yaw
         ctrl = self._ctrl
-        ctrl[0] = vp
-        ctrl[1] = vy
+        if self._curves is None:
+            ctrl[0] = vp
+            ctrl[1] = vy
+        else:  # the rotors' effective voltages (twin.thrust), as the compiled loops write them
+            ctrl[0] = self._curves[0](vp)
+            ctrl[1] = self._curves[1](vy)
         if self.disturbance is not None:
             self._apply_disturbance(self.time)
         if self.substeps == 1:

@@ -6,7 +6,8 @@ stages and before the actuation: at that point ``qpos`` is the state at ``t_k``,
 that callback, compiled by numba (a C function without the GIL): once per control period it
 reads the state through ``mj_getState``, runs :func:`twin.loops.period.period` (the single
 twin's period: encoders, the law, the clip, the disturbance, the log row) and writes the
-voltages and torques back through ``mj_setState``. With it, ``Batch.step(nstep=B)`` runs
+voltages (through the rotors' thrust curves, :mod:`twin.rotors`) and torques back through
+``mj_setState``. With it, ``Batch.step(nstep=B)`` runs
 ``B`` whole closed-loop periods of every simulation on the batch's threads, with no Python
 and no GIL between periods (:func:`twin.loops.batch.simulate_batch`).
 
@@ -42,6 +43,7 @@ from twin.loops.mujoco_c import (
     state_size,
 )
 from twin.loops.period import LAYOUT, ROW_WIDTH, Table, disturbance_at, period
+from twin.rotors import layout_voltages
 
 __all__ = ["HEADER", "MAGIC", "SIM_COLUMNS", "USERDATA", "control", "installed"]
 
@@ -139,8 +141,7 @@ def control(m, d):  # pragma: no cover - compiled; tests/twin/loops/test_batch.p
         tau_p, tau_y = disturbance_at(times, values, buf[0]) if dist_m > 0 else (0.0, 0.0)
         out[i, :] = math.nan
     ctrl = offset(buf, 1 + nq + nv)  # the ctrl segment of the read, written back as it is
-    ctrl[lay.act_p] = vp
-    ctrl[lay.act_y] = vy
+    ctrl[lay.act_p], ctrl[lay.act_y] = layout_voltages(lay, vp, vy)  # V_eff (twin.rotors)
     set_state(m, d, ctrl, _CTRL)
     if dist_m > 0:
         f = scratch(_SCRATCH)  # qfrc_applied: the disturbance on its dofs, 0 elsewhere

@@ -33,7 +33,9 @@ from twin.calibration import quantized_angle
 from twin.disturbance import PiecewiseConstant
 from twin.logs import BASE_COLUMNS, SIM_COLUMNS
 from twin.rig import RigParams
+from twin.rotors import curve_record
 from twin.sim import axis_addresses
+from twin.thrust import MAX_ROWS, ThrustCurve
 
 # Every loop module imports this one before its compiled functions are loaded: drop their
 # numba caches if any source they are built from changed (controllers.compiled says why).
@@ -42,6 +44,8 @@ drop_stale_caches(
     [
         *(_TWIN / "loops" / f"{m}.py" for m in ("period", "single", "callback", "mujoco_c")),
         _TWIN / "calibration.py",
+        _TWIN / "rotors.py",
+        _TWIN / "thrust.py",
         *(
             Path(controllers.__file__).parent / f"{m}.py"
             for m in ("heli_kernel", "lqr_kernel", "kernels", "law")
@@ -97,12 +101,22 @@ LAYOUT = np.dtype(
         ("vmax_p", _F), ("vmax_y", _F),  # the rig's voltage limits, V
         ("dt", _F),  # control period, s
         ("ref_p", _F), ("ref_y", _F),  # set-points, rad
+        *(  # each rotor's thrust curve, as twin.thrust.effective_voltage takes it
+            field
+            for r in ("p", "y")
+            for field in (
+                (f"curve_{r}", _I), (f"rows_{r}", _I),  # kind (twin.thrust), table rows
+                (f"band_{r}", _F), (f"vref_{r}", _F), (f"scale_{r}", _F),  # V0, V_ref V; scale
+                (f"xs_{r}", _F, (MAX_ROWS + 1,)), (f"ys_{r}", _F, (MAX_ROWS + 1,)),  # V, V_eff
+            )
+        ),
     ]
 )  # fmt: skip
 """What a period needs to know about one rig and run: a numpy record, typed in numba.
 
 Encoders are sign, counts per revolution, zero angle (rad) and resolution (rad per count),
-as :func:`twin.calibration.quantized_angle` takes them."""
+as :func:`twin.calibration.quantized_angle` takes them. The rotors' curves are read by
+:func:`twin.rotors.layout_voltages` where the loops write ``ctrl``."""
 
 
 class Table(NamedTuple):
@@ -166,6 +180,9 @@ def make_layout(
     r["vmax_p"], r["vmax_y"] = params.v_pitch_max, params.v_yaw_max
     r["dt"] = params.control_period
     r["ref_p"], r["ref_y"] = pitch_ref, yaw_ref
+    for axis in ("p", "y"):
+        for field, value in curve_record(ThrustCurve.of(params, axis)).items():
+            r[f"{field}_{axis}"] = value
     return out
 
 

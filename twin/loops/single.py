@@ -2,9 +2,10 @@
 
 :func:`run_periods` runs control periods ``k0 .. k0 + count - 1`` of one twin in one call:
 per period it reads the true state from ``qpos``/``qvel``, runs :func:`twin.loops.period.period`
-(encoders, the law, the clip, the disturbance, the log row), writes ``ctrl`` and
-``qfrc_applied`` and calls MuJoCo's C ``mj_step`` ``substeps`` times, on the same
-``mjModel``/``mjData`` the Python bindings hold. :func:`simulate` runs a whole run through it
+(encoders, the law, the clip, the disturbance, the log row), writes ``ctrl`` (the voltages
+through the rotors' thrust curves, :mod:`twin.rotors`) and ``qfrc_applied`` and calls
+MuJoCo's C ``mj_step`` ``substeps`` times, on the same ``mjModel``/``mjData`` the Python
+bindings hold. :func:`simulate` runs a whole run through it
 in blocks of periods and hands each block's rows to the log. ``tests/twin/loops`` hold it to
 the reference loop (:mod:`twin.loops.reference`), bit for bit.
 
@@ -27,6 +28,7 @@ from twin.disturbance import PiecewiseConstant
 from twin.logs import PackedRows
 from twin.loops.mujoco_c import get_state, mj_step, scratch
 from twin.loops.period import ROW_WIDTH, Table, make_layout, period
+from twin.rotors import layout_voltages
 from twin.sim import Twin
 
 __all__ = ["STATUS", "CompiledLoop", "MjViews", "run_periods", "simulate"]
@@ -61,6 +63,7 @@ def run_periods(
     k0: int,
     rows: np.ndarray,
     status: np.ndarray,
+    applied: np.ndarray,
 ) -> None:  # pragma: no cover - compiled; tests/twin/loops run it
     """Run periods ``k0 .. k0 + len(rows) - 1`` (or ``len(noise)`` unlogged); stop at a NaN.
 
@@ -84,6 +87,8 @@ def run_periods(
         The periods' log rows; with one row and ``count`` periods, a scratch row (no log).
     status : ndarray, int64, (3,)
         Filled as :data:`STATUS` says.
+    applied : ndarray, (2,)
+        The last period's voltages (V, clipped; ``ctrl`` holds their thrust curves' V_eff).
     """
     p, s = law
     ip, iy, vp_adr, vy_adr = lay.qpos_p, lay.qpos_y, lay.dof_p, lay.dof_y
@@ -110,8 +115,9 @@ def run_periods(
             status[1] = k
             return
         status[2] = 1 if clipped else 0
-        mj.ctrl[lay.act_p] = vp
-        mj.ctrl[lay.act_y] = vy
+        applied[0] = vp
+        applied[1] = vy
+        mj.ctrl[lay.act_p], mj.ctrl[lay.act_y] = layout_voltages(lay, vp, vy)  # V_eff
         if dist.times.size > 0:
             if vp_adr >= 0:
                 mj.qfrc_applied[vp_adr] = tau_p
@@ -154,6 +160,7 @@ class CompiledLoop:
         self._mj = MjViews(d.qpos, d.qvel, d.ctrl, d.qfrc_applied)
         self.status = np.zeros(len(STATUS), dtype=np.int64)
         """Filled by each :meth:`run` as :data:`STATUS` says."""
+        self._applied = np.zeros(2)  # the last period's voltages, V
 
     def run(self, k0: int, count: int, rows: np.ndarray) -> None:
         """Run periods ``k0 .. k0 + count - 1``, logging into ``rows[:count]`` (if not empty).
@@ -173,12 +180,11 @@ class CompiledLoop:
         out = rows[:count] if rows.shape[0] else self._scratch
         run_periods(
             tw.model._address, tw.data._address, self._mj, self._lay, self._law, noise,
-            self._dist, k0, out, self.status,
+            self._dist, k0, out, self.status, self._applied,
         )  # fmt: skip
         status = self.status
         if status[0]:  # what Twin.step leaves behind
-            d = tw.data
-            tw.applied = (float(d.ctrl[0]), float(d.ctrl[1]))
+            tw.applied = (float(self._applied[0]), float(self._applied[1]))
             tw.clipped = bool(status[2])
         if status[1] >= 0:
             raise FloatingPointError(f"controller produced NaN at t = {status[1] * tw.dt:.3f} s")

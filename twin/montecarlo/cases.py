@@ -15,6 +15,7 @@ import numpy as np
 
 from twin.errors import UserError
 from twin.montecarlo.specs import DisturbanceSpec, FieldError, InitialSpec, Perturbation
+from twin.parameters import ALIASES
 from twin.rig import PARAMETERS, Rig, RigParams, load_rig
 
 __all__ = ["Case", "case_rig", "draw_cases"]
@@ -68,7 +69,9 @@ class Case:
 
 
 def _nominal_values(nominal: RigParams) -> dict[str, Any]:
-    values = {k: v for k, v in nominal.as_dict().items() if k in PARAMETERS}
+    # Without the aliases: RigParams.motor_lag is NaN when the motors' lags differ, and the
+    # motors' own keys would win over it anyway (twin.configs.expand).
+    values = {k: v for k, v in nominal.as_dict().items() if k in PARAMETERS and k not in ALIASES}
     return {k: (_round(v) if isinstance(v, float) else v) for k, v in values.items()}
 
 
@@ -155,7 +158,8 @@ def draw_cases(
         values["name"] = f"{nominal.name} montecarlo case {i}"
         draws = {}
         for j, p in enumerate(perturb):
-            values[p.name] = _round(p.apply(base[p.name], float(u[i, j])))
+            for key in ALIASES.get(p.name, (p.name,)):  # motor_lag: both motors, one draw
+                values[key] = _round(p.apply(base[key], float(u[i, j])))
             draws[p.name] = float(u[i, j]) * p.half_width
         cases.append(
             Case(

@@ -42,8 +42,9 @@ def _state_sensitivity(
     ncol = 2 * nj + 1
     datas = [mujoco.MjData(model) for _ in range(threads())]
     inits, ctrls = [], []
+    curves = prob.curves(values)
     for ch in prob.chunks:
-        u, act = prob.controls(ch, delay, lag)
+        u, act = prob.controls(ch, delay, lag, curves)
         u = u[: m * prob.substeps]
         z0 = np.concatenate([ch.qpos, ch.qvel])
         for col in range(ncol):

@@ -23,9 +23,11 @@ from scipy.signal import lfilter
 
 from twin.errors import UserError
 from twin.rig import Rig, load_rig, rig_spec
+from twin.rotors import effective_voltages
 from twin.simreal.fit.chunks import Chunk, Series, make_chunks, shift_voltages
 from twin.simreal.fit.params import MIN_LAG_S
 from twin.simreal.measures import fit_percent
+from twin.thrust import ThrustCurve
 
 __all__ = ["Problem", "threads"]
 
@@ -149,20 +151,42 @@ class Problem:
             qvel[model.jnt_dofadr[jid]] = ch.qvel[c]
         return sysid.create_initial_state(model, qpos, qvel, act if model.na else None)
 
-    def controls(self, ch: Chunk, delay: float, lag: float) -> tuple[np.ndarray, np.ndarray]:
-        """Shifted voltages of a chunk's physics steps, and the motor filter state at k0.
+    def curves(self, values: Mapping[str, Any]) -> tuple[ThrustCurve, ThrustCurve]:
+        """The rotors' thrust curves of a candidate (fitted ``values`` by name, else fixed)."""
+        v = {**self.fixed, **values}
+        return ThrustCurve.of(v, "p"), ThrustCurve.of(v, "y")
 
-        Returns ``(n - 1) * substeps`` rows of voltages (V) for the chunk's ``n - 1`` control
-        periods, and the two filter states (V).
+    def controls(
+        self,
+        ch: Chunk,
+        delay: float,
+        lag: float,
+        curves: tuple[ThrustCurve, ThrustCurve] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Shifted controls of a chunk's physics steps, and the motor filter state at k0.
+
+        Returns ``(n - 1) * substeps`` rows of ``ctrl`` for the chunk's ``n - 1`` control
+        periods: the voltages through the rotors' thrust curves (``curves``, the fixed rig's
+        if None), V_eff in V, as the twin's loops write ``ctrl`` (:mod:`twin.thrust`); and
+        the two filter states (V, of V_eff).
         """
+        cp, cy = self.curves({}) if curves is None else curves
         volts = self.series[ch.log_index].volts
-        steps = delay / self.ts
-        u = shift_voltages(volts, ch.k0, ch.n - 1, steps, self.substeps)
+
+        def shifted(k0: int, count: int) -> np.ndarray:
+            u = shift_voltages(volts, k0, count, delay / self.ts, self.substeps)
+            if not (cp.linear and cy.linear):
+                u = np.column_stack(
+                    [effective_voltages(cp, u[:, 0]), effective_voltages(cy, u[:, 1])]
+                )
+            return u
+
+        u = shifted(ch.k0, ch.n - 1)
         act = np.zeros(2)
         if lag > 0:
             back = min(ch.k0, math.ceil(10 * lag / self.dt) + 1)
             if back > 0:
-                hist = shift_voltages(volts, ch.k0 - back, back, steps, self.substeps)
+                hist = shifted(ch.k0 - back, back)
                 # MuJoCo's exact filter per physics step: a[j+1] = a[j] + alpha (u[j] - a[j]),
                 # from a = u at the window start.
                 alpha = 1.0 - math.exp(-self.ts / lag)

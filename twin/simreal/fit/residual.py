@@ -92,10 +92,12 @@ def custom_rollout(
     nc = len(prob.chunks)
     states, ctrls = [], []
     for j, pd in enumerate(param_dicts):
-        delay, lag = prob.delay_lag(prob.values_of(pd))
+        values = prob.values_of(pd)
+        delay, lag = prob.delay_lag(values)
+        curves = prob.curves(values)
         model = models[j * nc]
         for ch in prob.chunks:
-            u, act = prob.controls(ch, delay, lag)
+            u, act = prob.controls(ch, delay, lag, curves)
             states.append(prob.initial_state(model, ch, act))
             ctrls.append(u)
     control = np.stack(ctrls)
