@@ -32,6 +32,7 @@ from twin.rig import RigParams
 __all__ = [
     "STICK_RAD_S",
     "dry_friction",
+    "effective_voltage",
     "exact_rhs",
     "integrate",
     "paper_rhs",
@@ -46,6 +47,26 @@ STICK_RAD_S = 1e-6  # |rate| below this counts as at rest for the dry friction, 
 
 def _torques(v: Sequence[float], p: RigParams) -> tuple[float, float]:
     return p.K_pp * v[0] + p.K_py * v[1], p.K_yp * v[0] + p.K_yy * v[1]
+
+
+def effective_voltage(v: float, p: RigParams, rotor: str) -> float:
+    """A rotor's effective voltage (V) at voltage ``v`` (V), from the curve's equation.
+
+    ``rotor`` is ``"p"`` or ``"y"``. Linear: ``V_eff = V``. Quadratic: ``V_eff = sign(V)
+    max(|V| - V0, 0)^2 / V_ref``. A table of ``(V, V_eff)`` rows for ``V >= 0``: linear
+    interpolation from the origin through the rows, the last row's ``V_eff`` beyond it,
+    mirrored for ``V < 0`` (odd), times the table's scale. Written apart from
+    :mod:`twin.thrust` (numpy's ``interp``), so that the tests check the twin against it.
+    """
+    curve = p.pitch_curve if rotor == "p" else p.yaw_curve
+    if curve == "linear":
+        return float(v)
+    if curve == "quadratic":
+        v0, v_ref = getattr(p, f"dead_band_{rotor}"), getattr(p, f"v_ref_{rotor}")
+        return math.copysign(max(abs(v) - v0, 0.0) ** 2 / v_ref, v)
+    rows = np.array([(0.0, 0.0), *curve])
+    magnitude = float(np.interp(abs(v), rows[:, 0], rows[:, 1]))  # flat beyond the ends
+    return math.copysign(getattr(p, f"curve_scale_{rotor}") * magnitude, v)
 
 
 def dry_friction(friction: float, rate: float, load: float) -> float:
@@ -193,9 +214,11 @@ def integrate(
 
     Notes
     -----
-    With ``motor_lag_p`` or ``motor_lag_y`` the voltages pass first-order lags, integrated with
-    the body from rest (0 V); MuJoCo's actuator applies the activation of the start of each
-    physics step, a step behind this continuous filter.
+    Each rotor's torques follow its effective voltage (:func:`effective_voltage`, the thrust
+    curve). With ``motor_lag_p`` or ``motor_lag_y`` the effective voltages pass first-order
+    lags (the curve acts before the lag, as in the twin: ``mjcf/README.md``, "Thrust
+    curves"), integrated with the body from rest (0 V); MuJoCo's actuator applies the
+    activation of the start of each physics step, a step behind this continuous filter.
     """
     lags = (p.motor_lag_p, p.motor_lag_y)
     x = np.concatenate([np.asarray(x0, dtype=float), np.zeros(2)])  # + the rotors' states, V
@@ -210,7 +233,7 @@ def integrate(
         return np.concatenate([rhs(list(y[:4]), a, p, list(tau)), da])
 
     for k in range(len(times) - 1):
-        v = voltages[k]
+        v = np.array([effective_voltage(voltages[k][i], p, "py"[i]) for i in (0, 1)])
         tau = zero if torques is None else torques[k]
         sol = solve_ivp(
             lambda _t, y, v=v, tau=tau: lagged(y, v, tau),

@@ -269,11 +269,14 @@ class Twin:
     def trim_voltages(self, pitch: float = 0.0) -> tuple[float, float]:
         """Voltages (V) that hold the body still at ``pitch`` (rad) with zero yaw torque.
 
-        Solves K V = (m g (l cos(theta) - h sin(theta)), 0) with Quanser's voltage-to-torque
-        matrix K (Eq. (pitchgeneraleq) at rest; the yaw row has the rigid body's cos(theta),
-        which does not change a zero torque).
+        Solves K V_eff = (m g (l cos(theta) - h sin(theta)), 0) with Quanser's
+        voltage-to-torque matrix K (Eq. (pitchgeneraleq) at rest; the yaw row has the rigid
+        body's cos(theta), which does not change a zero torque), then each rotor's thrust
+        curve for the voltage that gives its V_eff (:meth:`twin.thrust.ThrustCurve.inverse`).
         """
         p = self.params
         tau = p.m_heli * p.g * (p.l_cm * math.cos(pitch) - p.h_cm * math.sin(pitch))
         v = np.linalg.solve(p.torque_matrix, [tau, 0.0])
-        return float(v[0]), float(v[1])
+        if self._curves is None:
+            return float(v[0]), float(v[1])
+        return self._curves[0].inverse(float(v[0])), self._curves[1].inverse(float(v[1]))

@@ -25,6 +25,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 __all__ = [
     "CURVE_CODES",
     "LINEAR",
@@ -53,8 +55,8 @@ def effective_voltage(
     dead_band: float,
     v_ref: float,
     scale: float,
-    xs: Sequence[float],
-    ys: Sequence[float],
+    xs: Sequence[float] | np.ndarray,
+    ys: Sequence[float] | np.ndarray,
     n: int,
 ) -> float:
     """A rotor's effective voltage (V) at voltage ``v`` (V), its curve given as numbers.
@@ -168,7 +170,9 @@ class ThrustCurve:
     @classmethod
     def of(cls, params: Any, rotor: str) -> ThrustCurve:
         """The curve of a rotor (``"p"`` or ``"y"``) of a :class:`twin.rig.RigParams` or dict."""
-        get = params.get if isinstance(params, Mapping) else lambda k: getattr(params, k)
+        def get(key: str) -> Any:
+            return params[key] if isinstance(params, Mapping) else getattr(params, key)
+
         curve = get("pitch_curve" if rotor == "p" else "yaw_curve")
         xs, ys = [0.0], [0.0]
         if isinstance(curve, str):
@@ -195,6 +199,21 @@ class ThrustCurve:
     def linear(self) -> bool:
         """Whether the curve is the identity (``V_eff = V``)."""
         return self.kind == LINEAR
+
+    def inverse(self, e: float) -> float:
+        """The voltage (V) of least magnitude whose ``V_eff`` is ``e`` (V); for an ``e``
+        beyond a table's last row, that row's voltage (the curve is flat from there on)."""
+        a = abs(e)
+        if self.kind == LINEAR or a == 0.0:
+            return e
+        if self.kind == QUADRATIC:
+            v = self.dead_band + math.sqrt(a * self.v_ref)
+        else:
+            ys = [self.scale * y for y in self.ys]
+            j = next((j for j in range(1, len(ys)) if ys[j] >= a), len(ys) - 1)
+            x0, x1, y0, y1 = self.xs[j - 1], self.xs[j], ys[j - 1], ys[j]
+            v = x1 if a >= y1 else x0 + (x1 - x0) * (a - y0) / (y1 - y0)
+        return math.copysign(v, e)
 
     def __call__(self, v: float) -> float:
         """``V_eff`` (V) at ``v`` (V): :func:`effective_voltage`."""

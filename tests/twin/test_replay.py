@@ -8,6 +8,7 @@ import pytest
 from twin.errors import UserError
 from twin.logs import read_log
 from twin.replay import read_replay_input, replay
+from twin.rig import load_rig
 from twin.sim import Twin
 
 
@@ -21,7 +22,11 @@ def write_input(path, t, vp, vy, pitch=None):
     return path
 
 
-def test_replay_equals_stepping_the_twin(tmp_path, rig):
+@pytest.mark.parametrize("curves", [False, True], ids=["linear", "thrust curves and a lag"])
+def test_replay_equals_stepping_the_twin(tmp_path, rig, curves):
+    if curves:
+        rig = load_rig(pitch_curve="quadratic", dead_band_p=2.0, v_ref_p=9.0, motor_lag=0.02,
+                       yaw_curve=[[1.0, 0.5], [3.0, 4.0]], curve_scale_y=1.5)  # fmt: skip
     t = np.arange(0, 0.5, 0.01)
     vp = 9 + np.sin(t * 10)
     vy = 2 * np.cos(t * 7)

@@ -188,6 +188,21 @@ VARIANTS = {
         -0.3,
         0.1,
     ),
+    "thrust curves, friction, lags": (
+        lambda: load_rig(
+            pitch_curve="quadratic",
+            dead_band_p=1.0,
+            v_ref_p=16.0,
+            F_p=0.02,
+            yaw_curve=[[1.0, 0.3], [5.0, 4.0], [15.0, 16.0]],
+            motor_lag_p=0.03,
+            motor_lag_y=0.02,
+        ),
+        0.1,
+        0.2,
+        None,
+        0.0,
+    ),
 }
 
 

@@ -87,6 +87,20 @@ CASES = {
         step_scenario(0.1, -0.2, 2.0, -0.3, 0.1),
         1e-4,
     ),
+    "thrust curves, friction, lags": (
+        lambda: load_rig(
+            pitch_curve="quadratic",
+            dead_band_p=1.0,
+            v_ref_p=16.0,
+            F_p=0.02,
+            F_y=0.01,
+            yaw_curve=[[1.0, 0.3], [5.0, 4.0], [15.0, 16.0]],
+            motor_lag_p=0.03,
+            motor_lag_y=0.02,
+        ),
+        paper_scenario(3.0),
+        1e-4,
+    ),
 }
 
 

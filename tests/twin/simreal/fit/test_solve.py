@@ -40,3 +40,17 @@ def test_acceptance_six_parameters(tmp_path):
     for n in names:
         assert getattr(fitted.params, n) == pytest.approx(result.fitted[n]), n
     assert "Parameters" in paths["sysid_report"].read_text()
+
+
+def test_a_fit_through_a_thrust_curve(tmp_path):
+    """The fit's rollouts take the rig's curve: a quadratic pitch rotor, as the twin has it
+    (V_ref = 24 V keeps the excitation clear of the stops; from farther off, 30 % damping and
+    15 % thrust, this fit stops in a local minimum)."""
+    nominal = load_rig(locked_axis="yaw", pitch_curve="quadratic", dead_band_p=1.0, v_ref_p=24.0)
+    truth = perturbed_rig(nominal, {"B_p": 1.15, "K_pp": 1.05}, input_delay=0.0)
+    assert truth.params.pitch_curve == "quadratic"
+    log = synthetic_log(tmp_path / "p.csv", truth=truth, nominal=nominal, duration=12.0)
+    result = fit_rig([log], ["B_p", "K_pp"], nominal, max_iters=30, rounds=2)
+    assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
+    assert result.fitted["K_pp"] == pytest.approx(truth.params.K_pp, rel=0.02)
+    assert result.fit_percent_after["pitch"] > result.fit_percent_before["pitch"] + 100
