@@ -56,6 +56,7 @@ __all__ = ["main"]
 # -- rig -----------------------------------------------------------------------------------
 def cmd_rig(args: argparse.Namespace) -> int:
     from twin.rig import PARAMETERS, rig_to_toml
+    from twin.thrust import table_text
 
     rig = load_rig_arg(args)
     p = rig.params
@@ -67,7 +68,10 @@ def cmd_rig(args: argparse.Namespace) -> int:
         print(f"rig {p.name}  ({rig.source})")
         for key, param in PARAMETERS.items():
             value = getattr(p, key)
-            text = f"{value:.12g}" if isinstance(value, float) else str(value)
+            if isinstance(value, float):
+                text = f"{value:.12g}"
+            else:
+                text = table_text(value) if isinstance(value, tuple) else str(value)
             unit = f" {param.unit}" if param.unit else ""
             print(f"  {param.section + '.' + key:<24} {text:<22}{unit:<14} {param.doc}")
         print(

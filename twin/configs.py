@@ -16,7 +16,7 @@ from typing import Any
 
 from twin.errors import UserError
 from twin.parameters import ALIASES, DRIVER_KEYS, DRIVER_KINDS, PARAMETERS, SECTIONS, Param
-from twin.thrust import as_curve
+from twin.thrust import as_curve, table_text
 
 __all__ = ["check", "check_consistency", "expand", "read_config"]
 
@@ -126,7 +126,8 @@ def check(value: Any, param: Param, field: str) -> Any:
     problem = param.check(value)
     if problem:
         unit = f" ({param.unit})" if param.unit and param.kind is not tuple else ""
-        raise UserError(f"{field} must be {problem}{unit}, got {value!r}")
+        shown = table_text(value) if param.kind is tuple else repr(value)
+        raise UserError(f"{field} must be {problem}{unit}, got {shown}")
     return value
 
 

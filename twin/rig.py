@@ -42,7 +42,7 @@ from twin.parameters import (
     SECTIONS,
     Param,
 )
-from twin.thrust import CURVE_CODES, TABLE, Curve
+from twin.thrust import CURVE_CODES, TABLE, Curve, table_text
 
 __all__ = [
     "PARAMETERS",
@@ -465,7 +465,7 @@ def rig_to_toml(params: RigParams, driver: Mapping[str, Any] | None = None) -> s
             if isinstance(value, str):
                 text = f'"{value}"'
             elif isinstance(value, tuple):  # a thrust curve's table
-                text = "[" + ", ".join(f"[{x!r}, {y!r}]" for x, y in value) + "]"
+                text = table_text(value)
             elif isinstance(value, float):
                 text = f"{value:.15g}"
                 text = text if any(c in text for c in ".en") else text + ".0"

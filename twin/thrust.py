@@ -38,6 +38,7 @@ __all__ = [
     "as_curve",
     "curve_problem",
     "effective_voltage",
+    "table_text",
 ]
 
 LINEAR, QUADRATIC, TABLE = 0, 1, 2
@@ -116,6 +117,14 @@ def as_curve(value: Any) -> Any:
     return tuple(rows)
 
 
+def table_text(rows: Any) -> str:
+    """A table of ``(V, V_eff)`` rows as TOML writes it, ``[[1.0, 0.2], [4.0, 3.0]]``; any
+    other value as its ``repr``."""
+    if isinstance(rows, tuple) and all(isinstance(r, tuple) for r in rows):
+        return "[" + ", ".join("[" + ", ".join(repr(x) for x in r) + "]" for r in rows) + "]"
+    return repr(rows)
+
+
 def curve_problem(value: Any) -> str | None:
     """What is wrong with a curve (:data:`Curve`, after :func:`as_curve`), None if nothing.
 
@@ -170,6 +179,7 @@ class ThrustCurve:
     @classmethod
     def of(cls, params: Any, rotor: str) -> ThrustCurve:
         """The curve of a rotor (``"p"`` or ``"y"``) of a :class:`twin.rig.RigParams` or dict."""
+
         def get(key: str) -> Any:
             return params[key] if isinstance(params, Mapping) else getattr(params, key)
 

@@ -27,13 +27,25 @@ from twin.logs import LogWriter, read_log
 from twin.loops import simulate_stepwise
 from twin.loops.period import RUN_EXTRA_COLUMNS
 from twin.replay import ReplayInput, replay
-from twin.rig import Rig
+from twin.rig import Rig, load_rig
 from twin.scenario import Scenario, paper_scenario
 from twin.sim import Twin
 
-__all__ = ["bench_closed_loop", "bench_replay"]
+__all__ = ["PHYSICS_ON", "bench_closed_loop", "bench_physics", "bench_replay"]
 
 CLOSED_LOOP_MIN_REPEATS = 5  # rounds at least: its figures are a few ms each, and noisy
+PHYSICS_ON: dict[str, dict[str, Any]] = {
+    "curves": {
+        "pitch_curve": "quadratic",
+        "dead_band_p": 1.0,  # V
+        "v_ref_p": 24.0,  # V
+        "yaw_curve": [[1.0, 0.2], [4.0, 3.0], [10.0, 10.5], [15.0, 16.0]],  # V, V_eff
+    },
+    "friction": {"F_p": 0.02, "F_y": 0.01},  # N m
+    "lags": {"motor_lag_p": 0.03, "motor_lag_y": 0.02},  # s
+}
+"""What :func:`bench_physics` turns on, by group: a quadratic pitch rotor and a measured yaw
+table, Coulomb friction on both axes, a rotor lag per motor (issue 11, section 1)."""
 
 
 def bench_replay(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
@@ -163,6 +175,49 @@ def bench_closed_loop(rig: Rig, duration: float, repeats: int) -> dict[str, Any]
     }
 
 
+def bench_physics(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
+    """The compiled closed loop with thrust curves, friction and lags on, against it off.
+
+    The paper's experiment through :func:`twin.loops.single.simulate` without a log, on
+    ``rig`` (off: the baseline) and on ``rig`` with :data:`PHYSICS_ON` (all of it, then each
+    group alone), timed in paired rounds (:func:`helitwin.bench.timing.paired_ratios`).
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig without the extras (its own curves, friction and lags are kept as they are in
+        the baseline and replaced in the candidates).
+    duration : float
+        Simulated seconds of the paper's experiment.
+    repeats : int
+        Rounds of paired timings (median).
+    """
+    scenario = paper_scenario(duration)
+    values = rig.params.as_dict()
+    for key in ("g", "motor_lag"):  # derived, and NaN when the lags differ
+        values.pop(key)
+
+    def loop_of(extra: dict[str, Any]) -> Callable[[], None]:
+        r = load_rig(None, **{**values, **extra}) if extra else rig
+        twin = Twin(r)
+        return lambda: simulate(twin, make_controller(r.params, PAPER_TABLE_GAINS), scenario, None)
+
+    everything = {k: v for group in PHYSICS_ON.values() for k, v in group.items()}
+    candidates = {"all": loop_of(everything)}
+    candidates.update({name: loop_of(group) for name, group in PHYSICS_ON.items()})
+    ratios, seconds, base = paired_ratios(loop_of({}), candidates, repeats)
+    n = round(duration / rig.params.control_period)
+    return {
+        "name": "closed_loop_physics",
+        "control_steps": n,
+        "off_us": base / n * 1e6,
+        "on_us": seconds["all"] / n * 1e6,
+        "ratio": ratios["all"],
+        **{f"{name}_ratio": ratios[name] for name in PHYSICS_ON},
+        "target_ratio": 1.1,
+    }
+
+
 # -- registration --------------------------------------------------------------------------
 def _ratio_figures(r: Result) -> str:
     return (
@@ -192,3 +247,19 @@ def _run_closed_loop(rig: Rig, duration: float | None, repeats: int) -> list[Res
     # The paper's whole experiment (30 s) unless --duration says otherwise.
     seconds = duration or paper_scenario().duration
     return [bench_closed_loop(rig, seconds, max(repeats, CLOSED_LOOP_MIN_REPEATS))]
+
+
+def _physics_figures(r: Result) -> str:
+    return (
+        f"{r['on_us']:7.2f} us/control step with curves, friction and lags, "
+        f"{r['off_us']:.2f} us without: ratio {r['ratio']:.3f} (target <= {r['target_ratio']})"
+        + "; alone: "
+        + ", ".join(f"{name} {r[f'{name}_ratio']:.3f}" for name in PHYSICS_ON)
+    )
+
+
+@register("physics", quick=True, summary=_physics_figures)
+def _run_physics(rig: Rig, duration: float | None, repeats: int) -> list[Result]:
+    # The paper's whole experiment (30 s) unless --duration says otherwise.
+    seconds = duration or paper_scenario().duration
+    return [bench_physics(rig, seconds, max(repeats, CLOSED_LOOP_MIN_REPEATS))]

@@ -6,10 +6,20 @@ from helitwin.bench import BENCHMARKS, register
 
 
 def test_the_table_lists_every_benchmark_in_the_order_helitwin_bench_runs_them():
-    names = ["replay", "closed_loop", "batch", "dask", "compare", "fit", "loops", "render"]
+    names = [
+        "replay",
+        "closed_loop",
+        "physics",
+        "batch",
+        "dask",
+        "compare",
+        "fit",
+        "loops",
+        "render",
+    ]
     assert list(BENCHMARKS) == names
     quick = [b.name for b in BENCHMARKS.values() if b.quick]
-    assert quick == ["replay", "closed_loop", "batch", "compare"]
+    assert quick == ["replay", "closed_loop", "physics", "batch", "compare"]
 
 
 def test_a_summary_line_is_the_result_name_then_the_benchmark_s_own_figures():

@@ -249,3 +249,20 @@ def test_the_trim_voltages_hold_the_body_through_the_curve(curve: str) -> None:
     assert p.K_pp * ep + p.K_py * ey == pytest.approx(gravity, rel=1e-12)
     assert p.K_yp * ep + p.K_yy * ey == pytest.approx(0.0, abs=1e-12)
     assert vy < 0 < vp and abs(vp) > 2.0  # beyond the dead band, the yaw rotor cancels
+
+
+def test_the_cli_names_a_bad_table_in_one_line_and_perturbs_a_dead_band(tmp_path, capsys) -> None:
+    from helitwin._montecarlo_flags import parse_perturb  # the CLI's text syntax, tested here
+    from helitwin.cli import main
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[rig]\nname = "x"\n[propellers]\nyaw_curve = [[2.0, 1.0], [1.0, 2.0]]\n')
+    assert main(["rig", "--rig", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"helitwin: error: {bad}: propellers.yaw_curve")
+    assert "got [[2.0, 1.0], [1.0, 2.0]]" in err[0]
+    spec = parse_perturb("dead_band_p=0.5,v_ref_y=10%")
+    assert [(p.name, p.half_width, p.relative) for p in spec] == [
+        ("dead_band_p", 0.5, False),
+        ("v_ref_y", 0.1, True),
+    ]
