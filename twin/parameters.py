@@ -67,6 +67,32 @@ def _one_of(options: tuple[str, ...]) -> Callable[[str], str | None]:
     return lambda v: None if v in options else "one of " + ", ".join(repr(o) for o in options)
 
 
+def _curve_params(rotor: str, axis: str) -> dict[str, Param]:
+    """The keys of one rotor's thrust curve (``axis``: the suffix ``p`` or ``y``)."""
+    return {
+        f"{rotor}_curve": Param(
+            "propellers",
+            tuple,
+            "V",
+            f"{rotor} rotor's thrust curve: 'linear' (V_eff = V), 'quadratic' or [[V, V_eff], ...]",
+            curve_problem,
+        ),
+        f"dead_band_{axis}": Param(
+            "propellers", float, "V", f"quadratic {rotor} curve's dead band V0", _non_negative
+        ),
+        f"v_ref_{axis}": Param(
+            "propellers",
+            float,
+            "V",
+            f"quadratic {rotor} curve's V_ref: V_eff = sign(V) max(|V| - V0, 0)^2 / V_ref",
+            _positive,
+        ),
+        f"curve_scale_{axis}": Param(
+            "propellers", float, "", f"scale on the {rotor} curve's table V_eff", _positive
+        ),
+    }
+
+
 PARAMETERS: dict[str, Param] = {
     "name": Param("rig", str, "", "a name for the rig, for logs and reports"),
     "locked_axis": Param(
@@ -104,46 +130,8 @@ PARAMETERS: dict[str, Param] = {
     "r_p": Param("propellers", float, "m", "pitch rotor arm from the pitch axis", _positive),
     "r_y": Param("propellers", float, "m", "yaw rotor arm from the pitch axis", _positive),
     # Thrust curves (twin/thrust.py): each rotor's torques are its K times V_eff = curve(V).
-    "pitch_curve": Param(
-        "propellers",
-        tuple,
-        "V",
-        "pitch rotor's thrust curve: 'linear' (V_eff = V), 'quadratic' or [[V, V_eff], ...]",
-        curve_problem,
-    ),
-    "yaw_curve": Param(
-        "propellers",
-        tuple,
-        "V",
-        "yaw rotor's thrust curve: 'linear' (V_eff = V), 'quadratic' or [[V, V_eff], ...]",
-        curve_problem,
-    ),
-    "dead_band_p": Param(
-        "propellers", float, "V", "quadratic pitch curve's dead band V0", _non_negative
-    ),
-    "v_ref_p": Param(
-        "propellers",
-        float,
-        "V",
-        "quadratic pitch curve's V_ref: V_eff = sign(V) max(|V| - V0, 0)^2 / V_ref",
-        _positive,
-    ),
-    "dead_band_y": Param(
-        "propellers", float, "V", "quadratic yaw curve's dead band V0", _non_negative
-    ),
-    "v_ref_y": Param(
-        "propellers",
-        float,
-        "V",
-        "quadratic yaw curve's V_ref: V_eff = sign(V) max(|V| - V0, 0)^2 / V_ref",
-        _positive,
-    ),
-    "curve_scale_p": Param(
-        "propellers", float, "", "scale on the pitch curve's table V_eff", _positive
-    ),
-    "curve_scale_y": Param(
-        "propellers", float, "", "scale on the yaw curve's table V_eff", _positive
-    ),
+    **_curve_params("pitch", "p"),
+    **_curve_params("yaw", "y"),
     "v_pitch_max": Param("limits", float, "V", "pitch motor voltage limit (+-)", _positive),
     "v_yaw_max": Param("limits", float, "V", "yaw motor voltage limit (+-)", _positive),
     "pitch_min": Param("limits", float, "rad", "lower pitch hardware stop (rest pose)", _finite),
