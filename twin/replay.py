@@ -21,9 +21,8 @@ from mujoco import rollout
 from twin.errors import UserError
 from twin.logs import SIM_COLUMNS, LogWriter, read_log
 from twin.rig import Rig
-from twin.rotors import effective_voltages
+from twin.rotors import ctrl_series
 from twin.sim import Twin
-from twin.thrust import ThrustCurve
 
 __all__ = ["ReplayInput", "ReplayResult", "read_replay_input", "replay"]
 
@@ -149,12 +148,10 @@ def _rollout(
     q_p, q_y = column("pitch", twin._qadr, 1), column("yaw", twin._qadr, 1)
     v_p, v_y = column("pitch", twin._vadr, 1 + nq), column("yaw", twin._vadr, 1 + nq)
     rng = np.random.default_rng(seed)
-    # ctrl: the rotors' effective voltages (twin.thrust), as Twin.step writes them
-    ep = effective_voltages(ThrustCurve.of(twin.params, "p"), vp)
-    ey = effective_voltages(ThrustCurve.of(twin.params, "y"), vy)
+    u = ctrl_series(twin.params, vp, vy)  # V_eff (twin.thrust), as Twin.step writes ctrl
     for a in range(0, n, chunk):
         b = min(n, a + chunk)
-        ctrl = np.repeat(np.c_[ep[a:b], ey[a:b]], sub, axis=0)[None]
+        ctrl = np.repeat(u[a:b], sub, axis=0)[None]
         states, _ = rollout.rollout(m, d, state[None], ctrl)
         post = states[0, sub - 1 :: sub]  # state at the end of each control period
         pre = np.vstack([state[None], post[:-1]])  # state when each period's row is read

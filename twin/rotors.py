@@ -23,6 +23,7 @@ _TWIN = Path(__file__).parent
 drop_stale_caches([_TWIN / "rotors.py", _TWIN / "thrust.py"])
 
 __all__ = [
+    "ctrl_series",
     "curve_record",
     "effective_voltages",
     "layout_voltages",
@@ -69,6 +70,18 @@ def effective_voltages(curve: ThrustCurve, v: np.ndarray) -> np.ndarray:
     v = np.ascontiguousarray(v, dtype=np.float64)
     xs, ys = np.array(curve.xs), np.array(curve.ys)
     return _series(v, curve.kind, curve.dead_band, curve.v_ref, curve.scale, xs, ys)
+
+
+def ctrl_series(params: Any, vp: np.ndarray, vy: np.ndarray) -> np.ndarray:
+    """The motors' ``ctrl`` (n, 2) for voltage series (V): clipped to the rig's limits, then
+    through each rotor's curve (V_eff, V), as every engine writes ``ctrl``.
+
+    ``params`` is a :class:`twin.rig.RigParams`.
+    """
+    vp = np.clip(vp, -params.v_pitch_max, params.v_pitch_max)
+    vy = np.clip(vy, -params.v_yaw_max, params.v_yaw_max)
+    ep = effective_voltages(ThrustCurve.of(params, "p"), vp)
+    return np.c_[ep, effective_voltages(ThrustCurve.of(params, "y"), vy)]
 
 
 def curve_record(curve: ThrustCurve) -> dict[str, Any]:

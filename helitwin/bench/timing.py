@@ -18,6 +18,7 @@ from mujoco import rollout
 
 from twin.replay import ReplayInput
 from twin.rig import Rig
+from twin.rotors import ctrl_series
 from twin.sim import Twin
 
 __all__ = [
@@ -74,7 +75,8 @@ def raw_rollout(rig: Rig, inp: ReplayInput) -> Callable[[], None]:
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = np.empty(mujoco.mj_stateSize(m, spec))
     mujoco.mj_getState(m, d, state, spec)
-    ctrl = np.repeat(np.c_[inp.v_pitch, inp.v_yaw], twin.substeps, axis=0)[None]
+    # the rotors' effective voltages, as the twin writes them
+    ctrl = np.repeat(ctrl_series(rig.params, inp.v_pitch, inp.v_yaw), twin.substeps, axis=0)[None]
     nstep = ctrl.shape[1]
     out_state = np.empty((1, nstep, state.size))
     out_sens = np.empty((1, nstep, m.nsensordata))

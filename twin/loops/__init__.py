@@ -19,7 +19,8 @@ mujoco_c
 
 A new control law goes into ``controllers`` (see :mod:`controllers.law`); a new actuator or
 sensor model of the twin goes into :func:`twin.loops.period.period` (and the MJCF), once for
-every engine.
+every engine. The rotors' thrust curves are one function (:mod:`twin.thrust`, compiled in
+:mod:`twin.rotors`) that each engine applies where it writes ``ctrl``.
 """
 
 from twin.loops.batch import BatchRun, simulate_batch
