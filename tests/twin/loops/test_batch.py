@@ -188,15 +188,14 @@ VARIANTS = {
         -0.3,
         0.1,
     ),
-    "thrust curves, friction, lags": (
+    "thrust curves, friction, lags": (  # the other way round from test_single's case
         lambda: load_rig(
-            pitch_curve="quadratic",
-            dead_band_p=1.0,
-            v_ref_p=16.0,
-            F_p=0.02,
-            yaw_curve=[[1.0, 0.3], [5.0, 4.0], [15.0, 16.0]],
-            motor_lag_p=0.03,
-            motor_lag_y=0.02,
+            pitch_curve=[[2.0, 1.0], [12.0, 13.0], [24.0, 25.0]],
+            yaw_curve="quadratic",
+            dead_band_y=0.5,
+            v_ref_y=6.0,
+            F_y=0.01,
+            motor_lag=0.025,
         ),
         0.1,
         0.2,
