@@ -20,6 +20,7 @@ import numpy as np
 
 from twin.experiments import run_experiment
 from twin.logs import BASE_COLUMNS, LogWriter, read_log
+from twin.parameters import ALIASES
 from twin.replay import ReplayInput, replay
 from twin.rig import Rig, load_rig
 from twin.scenario import paper_scenario, with_duration
@@ -56,8 +57,10 @@ def perturbed_rig(
     scales = DEFAULT_PERTURBATION if scales is None else scales
     values = base.params.as_dict()
     values.pop("g")
+    values.pop("motor_lag")  # an alias, NaN when the motors' lags differ: scaled as both
     for name, factor in scales.items():
-        values[name] = values[name] * factor
+        for key in ALIASES.get(name, (name,)):
+            values[key] = values[key] * factor
     values["input_delay"] = input_delay
     values["name"] = f"{base.params.name} (perturbed)"
     return load_rig(None, **values)

@@ -36,7 +36,7 @@ def _state_sensitivity(
     ``(m * joints,)`` and ``d prediction / d state`` scaled alike, ``(m * joints, 2 joints)``.
     """
     model = prob.rig({k: v for k, v in values.items() if k != "input_delay"}).model
-    delay, lag = prob.delay_lag(values)
+    delay, lags = prob.delay_lag(values)
     nj = len(prob.joints)
     eps = np.array([1e-5] * nj + [1e-4] * nj)
     ncol = 2 * nj + 1
@@ -44,7 +44,7 @@ def _state_sensitivity(
     inits, ctrls = [], []
     curves = prob.curves(values)
     for ch in prob.chunks:
-        u, act = prob.controls(ch, delay, lag, curves)
+        u, act = prob.controls(ch, delay, lags, curves)
         u = u[: m * prob.substeps]
         z0 = np.concatenate([ch.qpos, ch.qvel])
         for col in range(ncol):

@@ -75,9 +75,13 @@ class Problem:
         self.substeps = p.substeps
         self.fixed = p.as_dict()
         self.fixed.pop("g")
+        # motor_lag is an alias (NaN when the motors' lags differ): only a fitted one is kept,
+        # and it sets both motors (rig_values); its start is the longer lag.
+        self.fixed.pop("motor_lag")
         self.fit_lag = "motor_lag" in names
-        if self.fit_lag and self.fixed["motor_lag"] < MIN_LAG_S:
-            self.fixed["motor_lag"] = 0.02  # a starting value inside the bounds
+        if self.fit_lag:
+            start_lag = max(p.motor_lag_p, p.motor_lag_y)
+            self.fixed["motor_lag"] = start_lag if start_lag >= MIN_LAG_S else 0.02
         self.fixed_delay = float(self.fixed["input_delay"])
         model = self.rig({}).model
         self.joints = [j for j in ("pitch", "yaw") if _has_joint(model, j)]
@@ -105,10 +109,21 @@ class Problem:
         return np.array(out)
 
     # -- models
-    def rig(self, values: Mapping[str, float]) -> Rig:
-        """The rig with ``values`` (fitted ones by name, SI units), without actuator delay."""
+    def rig_values(self, values: Mapping[str, float]) -> dict[str, Any]:
+        """Every rig parameter: the fixed ones and ``values`` (fitted, by name, SI units).
+
+        A fitted ``motor_lag`` (or its start) is written to both motors' own keys, which
+        :func:`twin.rig.load_rig` would otherwise prefer to it.
+        """
         v = dict(self.fixed)
         v.update(values)
+        if "motor_lag" in v:
+            v["motor_lag_p"] = v["motor_lag_y"] = v.pop("motor_lag")
+        return v
+
+    def rig(self, values: Mapping[str, float]) -> Rig:
+        """The rig with ``values`` (fitted ones by name, SI units), without actuator delay."""
+        v = self.rig_values(values)
         v["input_delay"] = 0.0  # applied by shifting the voltages (see twin.simreal.fit)
         rig = load_rig(None, **v)
         # The fit reads the state, not the sensors, and no geom collides (contype 0): skip
@@ -126,18 +141,18 @@ class Problem:
         values = {k: v for k, v in self.values_of(params).items() if k != "input_delay"}
         return self.rig(values).model
 
-    def delay_lag(self, values: Mapping[str, float]) -> tuple[float, float]:
-        """Input delay and motor lag (s) of a candidate, the fixed ones if not fitted."""
+    def delay_lag(self, values: Mapping[str, float]) -> tuple[float, tuple[float, float]]:
+        """Input delay and the two motors' lags (s) of a candidate, fixed ones if not fitted."""
         delay = values.get("input_delay", self.fixed_delay)
-        lag = values.get("motor_lag", float(self.fixed["motor_lag"]))
-        return float(delay), float(lag)
+        v = self.rig_values({k: x for k, x in values.items() if k == "motor_lag"})
+        return float(delay), (float(v["motor_lag_p"]), float(v["motor_lag_y"]))
 
     def spec(self) -> mujoco.MjSpec:
         """The rig's spec, built the way :func:`twin.rig.load_rig` builds it (no delay).
 
         sysid keeps a spec per model group (it compiles it once to check the data's shapes).
         """
-        values = dict(self.fixed)
+        values = self.rig_values({})
         values["input_delay"] = 0.0
         return rig_spec(values)
 
@@ -160,7 +175,7 @@ class Problem:
         self,
         ch: Chunk,
         delay: float,
-        lag: float,
+        lags: tuple[float, float],
         curves: tuple[ThrustCurve, ThrustCurve] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Shifted controls of a chunk's physics steps, and the motor filter state at k0.
@@ -168,7 +183,8 @@ class Problem:
         Returns ``(n - 1) * substeps`` rows of ``ctrl`` for the chunk's ``n - 1`` control
         periods: the voltages through the rotors' thrust curves (``curves``, the fixed rig's
         if None), V_eff in V, as the twin's loops write ``ctrl`` (:mod:`twin.thrust`); and
-        the two filter states (V, of V_eff).
+        the filter states (V, of V_eff) of the motors with a lag (``lags``, s, per motor), in
+        the order of MuJoCo's ``act``.
         """
         cp, cy = self.curves({}) if curves is None else curves
         volts = self.series[ch.log_index].volts
@@ -182,21 +198,21 @@ class Problem:
             return u
 
         u = shifted(ch.k0, ch.n - 1)
-        act = np.zeros(2)
-        if lag > 0:
+        act = []
+        for c, lag in enumerate(lags):
+            if lag <= 0:
+                continue
             back = min(ch.k0, math.ceil(10 * lag / self.dt) + 1)
             if back > 0:
-                hist = shifted(ch.k0 - back, back)
+                hist = shifted(ch.k0 - back, back)[:, c]
                 # MuJoCo's exact filter per physics step: a[j+1] = a[j] + alpha (u[j] - a[j]),
                 # from a = u at the window start.
                 alpha = 1.0 - math.exp(-self.ts / lag)
-                zi = (1.0 - alpha) * hist[0]
-                for c in range(2):
-                    y, _ = lfilter([alpha], [1.0, alpha - 1.0], hist[:, c], zi=[zi[c]])
-                    act[c] = y[-1]
+                y, _ = lfilter([alpha], [1.0, alpha - 1.0], hist, zi=[(1.0 - alpha) * hist[0]])
+                act.append(float(y[-1]))
             else:
-                act = u[0].copy()
-        return u, act
+                act.append(float(u[0, c]))
+        return u, np.array(act)
 
     def chunk_fit_percent(self, preds: Sequence[Any]) -> dict[str, float]:
         """Fit percent per angle over all chunks (each chunk about its own mean)."""

@@ -49,7 +49,7 @@ def quiet_sysid() -> Iterator[None]:
 
 def model_sequences(prob: Problem, model: mujoco.MjModel) -> list[sysid.ModelSequences]:
     """The chunks as sysid's measured sequences, one group per log (fixed delay and lag)."""
-    delay, lag = prob.delay_lag({})
+    delay, lags = prob.delay_lag({})
     by_log: dict[int, list[Chunk]] = {}
     for ch in prob.chunks:
         by_log.setdefault(ch.log_index, []).append(ch)
@@ -61,7 +61,7 @@ def model_sequences(prob: Problem, model: mujoco.MjModel) -> list[sysid.ModelSeq
     for i, chunks in by_log.items():
         names, states, controls, sensors = [], [], [], []
         for ch in chunks:
-            u, act = prob.controls(ch, delay, lag)
+            u, act = prob.controls(ch, delay, lags)
             tt = np.arange(ch.n) * prob.dt
             names.append(f"t={ch.t0:.1f}s")
             states.append(prob.initial_state(model, ch, act))
@@ -93,11 +93,11 @@ def custom_rollout(
     states, ctrls = [], []
     for j, pd in enumerate(param_dicts):
         values = prob.values_of(pd)
-        delay, lag = prob.delay_lag(values)
+        delay, lags = prob.delay_lag(values)
         curves = prob.curves(values)
         model = models[j * nc]
         for ch in prob.chunks:
-            u, act = prob.controls(ch, delay, lag, curves)
+            u, act = prob.controls(ch, delay, lags, curves)
             states.append(prob.initial_state(model, ch, act))
             ctrls.append(u)
     control = np.stack(ctrls)

@@ -177,8 +177,7 @@ def _solve(
 
 def _fitted_rig(prob: Problem, written: Mapping[str, float]) -> Rig:
     """The starting rig with the written values (SI units), named as fitted."""
-    values = dict(prob.fixed)
-    values.update(written)
+    values = prob.rig_values(written)
     values["name"] = f"{prob.start.params.name} (fitted)"
     return load_rig(None, **values)
 

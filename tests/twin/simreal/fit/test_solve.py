@@ -54,3 +54,24 @@ def test_a_fit_through_a_thrust_curve(tmp_path):
     assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
     assert result.fitted["K_pp"] == pytest.approx(truth.params.K_pp, rel=0.02)
     assert result.fit_percent_after["pitch"] > result.fit_percent_before["pitch"] + 100
+
+
+def test_a_fitted_motor_lag_reaches_both_motors(tmp_path):
+    """The fit's motor_lag sets both motors' lags (their own keys would win over the alias)."""
+    nominal = load_rig(locked_axis="yaw")
+    truth = load_rig(locked_axis="yaw", motor_lag=0.04)
+    log = synthetic_log(tmp_path / "p.csv", truth=truth, nominal=nominal, duration=12.0)
+    result = fit_rig([log], ["B_p", "motor_lag"], nominal, max_iters=30, rounds=2)
+    assert result.fitted["motor_lag"] == pytest.approx(0.04, rel=0.05)
+    p = result.rig.params
+    assert p.motor_lag_p == p.motor_lag_y == result.fitted["motor_lag"]
+
+
+def test_a_rig_whose_motors_lag_differently_is_fitted(tmp_path):
+    """RigParams.motor_lag is NaN there: the fit keeps each motor's own lag."""
+    nominal = load_rig(locked_axis="yaw", motor_lag_p=0.04, motor_lag_y=0.01)
+    truth = perturbed_rig(nominal, {"B_p": 1.2}, input_delay=0.0)
+    log = synthetic_log(tmp_path / "p.csv", truth=truth, nominal=nominal, duration=12.0)
+    result = fit_rig([log], ["B_p"], nominal, max_iters=30, rounds=2)
+    assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
+    assert (result.rig.params.motor_lag_p, result.rig.params.motor_lag_y) == (0.04, 0.01)
