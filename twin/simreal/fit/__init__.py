@@ -46,7 +46,10 @@ What ``mujoco.sysid`` cannot express directly, and how it is handled:
 - **Motor lag.** The first-order filter state at a chunk's start is computed from the
   (shifted) voltages before the chunk with the candidate time constant, in the same custom
   rollout; with ``motor_lag`` fitted its lower bound is 0.1 ms so that the model keeps its
-  filter state (MuJoCo removes it at 0).
+  filter state (MuJoCo removes it at 0). A fitted ``motor_lag`` sets both motors' lags;
+  otherwise each motor keeps its own.
+- **Thrust curves.** The rollouts' controls are the voltages through the rig's curves
+  (``V_eff``, :mod:`twin.thrust`), as the twin writes ``ctrl``; the curves are fixed.
 
 Parameters that can be fitted: :data:`FITTABLE`. Their product with one another is not
 always identifiable from one log (all torques and inertias scaled together give the same
