@@ -52,15 +52,15 @@ def _torques(v: Sequence[float], p: RigParams) -> tuple[float, float]:
 def effective_voltage(v: float, p: RigParams, rotor: str) -> float:
     """A rotor's effective voltage (V) at voltage ``v`` (V), from the curve's equation.
 
-    ``rotor`` is ``"p"`` or ``"y"``. Linear: ``V_eff = V``. Quadratic: ``V_eff = sign(V)
-    max(|V| - V0, 0)^2 / V_ref``. A table of ``(V, V_eff)`` rows for ``V >= 0``: linear
-    interpolation from the origin through the rows, the last row's ``V_eff`` beyond it,
-    mirrored for ``V < 0`` (odd), times the table's scale. Written apart from
+    ``rotor`` is ``"p"`` or ``"y"``. Linear: ``V_eff = c V``, ``c`` the curve's scale.
+    Quadratic: ``V_eff = sign(V) max(|V| - V0, 0)^2 / V_ref``. A table of ``(V, V_eff)`` rows
+    for ``V >= 0``: linear interpolation from the origin through the rows, the last row's
+    ``V_eff`` beyond it, mirrored for ``V < 0`` (odd), times the scale. Written apart from
     :mod:`twin.thrust` (numpy's ``interp``), so that the tests check the twin against it.
     """
     curve = p.pitch_curve if rotor == "p" else p.yaw_curve
     if curve == "linear":
-        return float(v)
+        return getattr(p, f"curve_scale_{rotor}") * float(v)
     if curve == "quadratic":
         v0, v_ref = getattr(p, f"dead_band_{rotor}"), getattr(p, f"v_ref_{rotor}")
         return math.copysign(max(abs(v) - v0, 0.0) ** 2 / v_ref, v)

@@ -88,7 +88,11 @@ def _curve_params(rotor: str, axis: str) -> dict[str, Param]:
             _positive,
         ),
         f"curve_scale_{axis}": Param(
-            "propellers", float, "", f"scale on the {rotor} curve's table V_eff", _positive
+            "propellers",
+            float,
+            "",
+            f"scale on the {rotor} curve's V_eff, linear or table (linear: V_eff = c V)",
+            _positive,
         ),
     }
 

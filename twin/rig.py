@@ -245,10 +245,9 @@ def _apply_curves(spec: mujoco.MjSpec, p: Mapping[str, Any]) -> None:
             _set_numeric(spec, f"{rotor}_{key}", [float(p[f"{key}_{axis}"])])
         # ctrl is V_eff, which a curve may take beyond the voltage limit: the callers clip
         # the voltage itself, before the curve (ctrlrange keeps the limit, read back).
+        identity = curve == "linear" and p[f"curve_scale_{axis}"] == 1.0
         limited = (
-            mujoco.mjtLimited.mjLIMITED_TRUE
-            if curve == "linear"
-            else mujoco.mjtLimited.mjLIMITED_FALSE
+            mujoco.mjtLimited.mjLIMITED_TRUE if identity else mujoco.mjtLimited.mjLIMITED_FALSE
         )
         spec.actuator(f"{rotor}_motor").ctrllimited = limited
 

@@ -4,12 +4,14 @@ A rotor's thrust grows about with the square of its voltage, with a dead band at
 The twin keeps Quanser's linear torque model ``tau = K V_eff`` and gives each rotor a curve
 ``V_eff = curve(V)`` (V in, V out):
 
-- ``"linear"``: ``V_eff = V`` (the Quanser reference; today's twin, bit for bit);
+- ``"linear"``: ``V_eff = c V``, ``c`` the curve's scale (``curve_scale_p`` / ``_y``,
+  default 1: the Quanser reference, today's twin bit for bit; the linear model of
+  ``helitwin curve``'s staircase fit);
 - ``"quadratic"``: ``V_eff = sign(V) max(|V| - V0, 0)^2 / V_ref``, dead band ``V0`` and
   reference voltage ``V_ref`` (``dead_band_p``, ``v_ref_p``; ``_y`` for the yaw rotor);
 - a measured table of ``[V, V_eff]`` rows for ``V >= 0``: odd-symmetric
   (``V_eff(-V) = -V_eff(V)``), linear between rows (from ``(0, 0)`` to the first row),
-  flat beyond the last row, scaled by ``curve_scale_p`` / ``curve_scale_y``.
+  flat beyond the last row, scaled by the same ``curve_scale_p`` / ``curve_scale_y``.
 
 :func:`effective_voltage` is the curve, once, in plain Python; :mod:`twin.rotors` compiles
 the same function for the compiled loops, the batch's callback and the open-loop rollouts, and
@@ -71,7 +73,7 @@ def effective_voltage(
     dead_band, v_ref : float
         The quadratic's ``V0`` (>= 0) and ``V_ref`` (> 0), V.
     scale : float
-        The table's scale (dimensionless, > 0), on ``V_eff``.
+        The linear curve's or the table's scale (dimensionless, > 0), on ``V_eff``.
     xs, ys : sequence of float
         The table's ``V`` (``xs[0] = 0``, rising strictly) and ``V_eff`` (``ys[0] = 0``), V.
     n : int
@@ -80,10 +82,10 @@ def effective_voltage(
     Returns
     -------
     float
-        ``V_eff``, V: ``v`` itself for the linear curve.
+        ``V_eff``, V: ``scale * v`` for the linear curve (``v`` itself, exactly, at scale 1).
     """
     if kind == LINEAR:
-        return v
+        return scale * v
     a = -v if v < 0.0 else v
     if kind == QUADRATIC:
         d = a - dead_band
@@ -164,7 +166,7 @@ class ThrustCurve:
     dead_band, v_ref : float
         The quadratic's ``V0`` and ``V_ref``, V.
     scale : float
-        The table's scale (dimensionless).
+        The linear curve's or the table's scale (dimensionless).
     xs, ys : tuple of float
         The table's rows with the origin first, V (``(0.0, 0.0)`` without a table).
     """
@@ -207,15 +209,17 @@ class ThrustCurve:
 
     @property
     def linear(self) -> bool:
-        """Whether the curve is the identity (``V_eff = V``)."""
-        return self.kind == LINEAR
+        """Whether the curve is the identity (``V_eff = V``: linear at scale 1)."""
+        return self.kind == LINEAR and self.scale == 1.0
 
     def inverse(self, e: float) -> float:
         """The voltage (V) of least magnitude whose ``V_eff`` is ``e`` (V); for an ``e``
         beyond a table's last row, that row's voltage (the curve is flat from there on)."""
         a = abs(e)
-        if self.kind == LINEAR or a == 0.0:
+        if a == 0.0:
             return e
+        if self.kind == LINEAR:
+            return e / self.scale
         if self.kind == QUADRATIC:
             v = self.dead_band + math.sqrt(a * self.v_ref)
         else:

@@ -266,3 +266,17 @@ def test_the_cli_names_a_bad_table_in_one_line_and_perturbs_a_dead_band(tmp_path
         ("dead_band_p", 0.5, False),
         ("v_ref_y", 0.1, True),
     ]
+
+
+def test_a_scaled_linear_curve_is_c_v_as_helitwin_curve_fits_it() -> None:
+    """``pitch_curve = "linear"`` with ``curve_scale_p = c``: V_eff = c V (no clip in MuJoCo)."""
+    rig = load_rig(curve_scale_p=0.85)
+    curve = ThrustCurve.of(rig.params, "p")
+    assert not curve.linear  # not the identity: the engines apply it
+    for v in VOLTS:
+        assert curve(v) == 0.85 * v
+        assert curve.inverse(curve(v)) == pytest.approx(v, abs=1e-12)
+    assert rig.model.actuator_ctrllimited.tolist() == [0, 1]
+    twin = Twin(rig)
+    twin.step(30.0, 1.0)
+    assert twin.data.ctrl.tolist() == [0.85 * 24.0, 1.0]  # the voltage clipped, then scaled
