@@ -7,13 +7,17 @@ The equations are written in the tests: a quadratic with a dead band, ``sign(V) 
 from __future__ import annotations
 
 import itertools
+import json
 import math
+import tomllib
 
 import mujoco
 import numpy as np
 import pytest
 
 from controllers import PAPER_TABLE_GAINS
+from helitwin._montecarlo_flags import parse_perturb
+from helitwin.cli import main
 from twin.configure import make_controller
 from twin.errors import UserError
 from twin.models import exact_rhs, integrate
@@ -252,9 +256,6 @@ def test_the_trim_voltages_hold_the_body_through_the_curve(curve: str) -> None:
 
 
 def test_the_cli_names_a_bad_table_in_one_line_and_perturbs_a_dead_band(tmp_path, capsys) -> None:
-    from helitwin._montecarlo_flags import parse_perturb  # the CLI's text syntax, tested here
-    from helitwin.cli import main
-
     bad = tmp_path / "bad.toml"
     bad.write_text('[rig]\nname = "x"\n[propellers]\nyaw_curve = [[2.0, 1.0], [1.0, 2.0]]\n')
     assert main(["rig", "--rig", str(bad)]) == 2
@@ -280,3 +281,36 @@ def test_a_scaled_linear_curve_is_c_v_as_helitwin_curve_fits_it() -> None:
     twin = Twin(rig)
     twin.step(30.0, 1.0)
     assert twin.data.ctrl.tolist() == [0.85 * 24.0, 1.0]  # the voltage clipped, then scaled
+
+
+def test_a_staircase_on_a_quadratic_twin_hovers_on_its_curve(tmp_path, capsys) -> None:
+    """``helitwin run ident --signal staircase`` on a twin with a quadratic pitch rotor: each
+    steady level's voltage is the curve's inverse of the static balance (written here), and
+    ``helitwin curve``'s fragment loads as a rig config."""
+    config = tmp_path / "quad.toml"
+    config.write_text(
+        '[rig]\nname = "quad"\n[propellers]\npitch_curve = "quadratic"\n'
+        "dead_band_p = 2.0\nv_ref_p = 20.0\n"
+    )
+    out = tmp_path / "stair"
+    argv = ["run", "ident", "--rig", str(config), "--signal", "staircase",
+            "--levels-deg=-30,-15,0,-20", "--settle", "5", "--hold", "8", "--out", str(out),
+            "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    argv = ["curve", str(out / "log.csv"), "--model", "quadratic", "--json",
+            "--out", str(tmp_path / "c.toml")]  # fmt: skip
+    capsys.readouterr()
+    assert main(argv) == 0
+    levels = json.loads(capsys.readouterr().out)["levels"]
+    p = load_rig(config).params
+    # At rest: K_pp e_p + K_py v_y = m g l cos(theta), K_yp e_p + K_yy v_y = 0 (linear yaw).
+    det = p.K_pp * p.K_yy - p.K_py * p.K_yp
+    for lv in levels:
+        assert lv["steady"]
+        gravity = p.m_heli * p.g * p.l_cm * math.cos(math.radians(lv["pitch_deg"]))
+        e_p = gravity * p.K_yy / det
+        assert lv["v_pitch"] == pytest.approx(2.0 + math.sqrt(e_p * 20.0), abs=0.03)
+        assert lv["v_yaw"] == pytest.approx(-p.K_yp * gravity / det, abs=0.03)
+    fragment = tomllib.loads((tmp_path / "c.toml").read_text())
+    fitted = load_rig({"rig": {"name": "fitted"}, **fragment}).params
+    assert fitted.pitch_curve == "quadratic" and fitted.dead_band_p >= 0.0
