@@ -12,10 +12,11 @@ its master side, so the real driver stack talks to the slave device as to hardwa
 
 Each tick of ``twin.dt`` (1 ms): the host's bytes are read and decoded, the firmware
 (:mod:`drivers.firmware`: watchdog, e-stop, clamp) turns the newest command into voltages,
-:meth:`twin.sim.Twin.step` advances the physics one period, and every ``telemetry_decimation``
-ticks a telemetry frame goes out (a heartbeat every 100 ms). Ticks are paced to the wall
-clock; a late tick is caught up (counted in ``late_ticks``), never skipped, so the rig clock
-(``tick * dt``) stays the simulated time.
+:meth:`twin.sim.Twin.step` advances the physics one period, the firmware's own controller
+runs on the new counts if the host loaded one and streams references (on-rig control), and
+every ``telemetry_decimation`` ticks a telemetry frame goes out (a heartbeat every 100 ms).
+Ticks are paced to the wall clock; a late tick is caught up (counted in ``late_ticks``), never
+skipped, so the rig clock (``tick * dt``) stays the simulated time.
 
 Fault injection (:class:`LinkFaults`) acts on frames in both directions: drops, corruption
 (serial: one flipped bit, which the CRC catches; slcan: one character of the line replaced
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import gc
 import math
 import os
 import random
@@ -43,6 +45,8 @@ from drivers import can_protocol, serial_protocol
 from drivers.firmware import COMMAND_TIMEOUT_S, HEARTBEAT_RATE_HZ, Firmware
 from drivers.lawicel import SlcanDevice, SlcanFrame, format_frame
 from drivers.messages import TICK_S, DeviceState, Message
+from drivers.realtime import RealtimeSection
+from twin.calibration import EncoderCalibration
 from twin.errors import UserError
 from twin.sim import Twin
 
@@ -61,6 +65,11 @@ DEFAULT_DECIMATION = {"slcan": 1, "serial": 1}
 MAX_CATCH_UP_TICKS = 100  # a stall longer than this (ticks) restarts the pacing clock
 TX_BUFFER_LIMIT_BYTES = 8192  # bytes queued for a host that does not read before dropping
 _READ_CHUNK_BYTES = 4096
+# While the rig's own law runs, the last this much (s) before each tick is spent polling the
+# clock rather than asleep: a sleep here wakes 50 us late at the median, 180 us at p99, even at
+# SCHED_FIFO (2-core machine under load, 2026-12-16), and a rig's timer interrupt is not late.
+# Costs ~20 % of a core, so the host-driven ticks (no law on the rig) sleep as before.
+SPIN_S = 0.0002
 
 
 @dataclass(frozen=True)
@@ -117,6 +126,8 @@ class EmulatorStats:
     rx_errors: int = 0  # frames from the host that did not decode (incl. corrupted_rx)
     tx_overflow_bytes: int = 0  # bytes dropped because the host did not read them
     watchdog_trips: int = 0
+    control_ticks: int = 0  # ticks the rig's own controller ran (on-rig control)
+    realtime: str = ""  # the priority the ticks ran at (drivers.realtime)
     ended: str = ""
 
     def as_dict(self) -> dict[str, int | str]:
@@ -203,6 +214,11 @@ class Emulator:
         Telemetry every this many ticks; :data:`DEFAULT_DECIMATION` if None.
     command_timeout_s
         Firmware watchdog period (s).
+    realtime
+        Run the ticks at real-time priority where the OS allows (:meth:`run`).
+    spin_s
+        While the rig's law runs, poll the clock for the last this long (s) before each tick
+        instead of sleeping.
 
     Examples
     --------
@@ -220,12 +236,16 @@ class Emulator:
         node_id: int = can_protocol.DEFAULT_NODE_ID,
         telemetry_decimation: int | None = None,
         command_timeout_s: float = COMMAND_TIMEOUT_S,
+        realtime: bool = True,
+        spin_s: float = SPIN_S,
     ) -> None:
         if transport not in TRANSPORTS:
             raise UserError(
                 f"transport: expected one of {', '.join(TRANSPORTS)}, got {transport!r}"
             )
         self.transport = transport
+        self.realtime = realtime
+        self.spin_s = spin_s
         self.twin = twin if twin is not None else Twin()
         if not math.isclose(self.twin.dt, TICK_S):
             raise UserError(
@@ -239,6 +259,7 @@ class Emulator:
             p.v_yaw_max,
             command_timeout_s=command_timeout_s,
             telemetry_decimation=self.decimation,
+            calibration=EncoderCalibration.from_params(p),
         )
         self._link: _SerialLink | _SlcanLink = (
             _SlcanLink(node_id) if transport == "slcan" else _SerialLink()
@@ -285,7 +306,22 @@ class Emulator:
         self, duration_s: float | None = None, stop: threading.Event | None = None
     ) -> EmulatorStats:
         """Run in real time until ``duration_s`` (s) has passed, ``stop`` is set, or the
-        injected disconnect; returns the statistics (``ended`` says why it stopped)."""
+        injected disconnect; returns the statistics (``ended`` says why it stopped).
+
+        With ``realtime`` (the constructor's) the ticks run at real-time priority where the
+        OS allows (:mod:`drivers.realtime`), as a microcontroller's timer interrupt would:
+        what was obtained is ``stats.realtime``.
+        """
+        gc.freeze()  # what exists now is never scanned again: no long collection mid-tick
+        try:
+            with RealtimeSection(self.realtime) as rt:
+                self.stats.realtime = rt.done
+                return self._run(duration_s, stop)
+        finally:
+            gc.unfreeze()
+
+    # long: one tick's steps in order (pace, receive, watchdog, physics, law, send), one piece
+    def _run(self, duration_s: float | None, stop: threading.Event | None) -> EmulatorStats:
         if self._master is None:
             self.open()
         stop = stop or threading.Event()
@@ -315,8 +351,11 @@ class Emulator:
                         self.stats.ended = f"disconnected {disconnect} s after enable"
                         break
                 due = start_tick + math.floor(elapsed / dt)
-                if due <= tick:
-                    time.sleep(max(0.0, t0 + (tick - start_tick + 1) * dt - now))
+                if due <= tick:  # the rig's law: sleep to SPIN_S before the tick, then spin
+                    wait = t0 + (tick - start_tick + 1) * dt - now
+                    spin = self.spin_s if fw.on_rig else 0.0
+                    if wait > spin:
+                        time.sleep(wait - spin)
                     continue
                 if due - tick > MAX_CATCH_UP_TICKS:
                     self.stats.stalls += 1
@@ -328,7 +367,11 @@ class Emulator:
                 # rig's microcontroller does not stall) reached a real rig in time: it is
                 # stamped with the rig time caught up to, so the watchdog trips only when no
                 # command came at all, not because the emulator itself was descheduled.
-                self._pump_rx(now, (due - 1) * dt)
+                # While the rig's own law runs, the host's frames (set-points) are read after
+                # the tick's law, as a UART's bytes wait for the timer interrupt's work.
+                law_first = fw.on_rig
+                if not law_first:
+                    self._pump_rx(now, (due - 1) * dt)
                 while tick < due:
                     vp, vy = fw.tick(tick * dt)
                     watchdog = bool(fw.faults & 1)
@@ -338,11 +381,21 @@ class Emulator:
                     self.twin.step(vp, vy)
                     tick += 1
                     self.stats.ticks += 1
+                    pc, yc = self.twin.counts()
+                    # The rig's own law at the new tick, late by the emulator's delay past it
+                    late = time.monotonic() - (t0 + (tick - start_tick) * dt)
+                    control = fw.control(pc, yc, late)
+                    self.stats.control_ticks += control is not None
                     if tick % self.decimation == 0:
-                        pc, yc = self.twin.counts()
+                        if control is not None:  # first: the host pairs it with the next
+                            self._send(control, now)
                         self._send(fw.telemetry(tick, pc, yc), now)
                     if tick % heartbeat_ticks == 0:
                         self._send(fw.heartbeat(), now)
+                if law_first:
+                    self._pump_rx(now, (due - 1) * dt)
+                for reply in fw.replies():
+                    self._send(reply, now)
                 self._pump_tx(now)
         finally:
             if self.stats.ended.startswith("disconnected"):

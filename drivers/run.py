@@ -16,8 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from controllers import PAPER_TABLE_GAINS, HeliGains
+from controllers.law import Law
 from drivers.device import Device
 from drivers.loop import STALE_AFTER_S, Controller, Pacing, run_loop
+from drivers.onrig import RigLaw
 from twin.configure import make_law
 from twin.disturbance import PiecewiseConstant
 from twin.errors import UserError
@@ -65,10 +67,15 @@ class InputDisturbance:
     ) -> tuple[float, float]:
         """The controller's voltages plus the disturbance's (V)."""
         vp, vy = self.controller.update(pitch, yaw, pitch_ref, yaw_ref)
-        tp, ty = self.disturbance(self._k * self.dt)
+        dp, dy = self.voltages(self._k * self.dt)
         self._k += 1
+        return vp + dp, vy + dy
+
+    def voltages(self, t: float) -> tuple[float, float]:
+        """``K^-1 tau_d(t)``: the voltages (V) that put the disturbance's torque on the axes."""
+        tp, ty = self.disturbance(t)
         (a, b), (c, d) = self._kinv
-        return vp + a * tp + b * ty, vy + c * tp + d * ty
+        return a * tp + b * ty, c * tp + d * ty
 
 
 def loop_summary(timing: dict[str, Any], errors: dict[str, int] | None = None) -> dict[str, Any]:
@@ -84,11 +91,23 @@ def loop_summary(timing: dict[str, Any], errors: dict[str, int] | None = None) -
     keys: tuple[str, ...] = ("periods", "ticks_caught_up", "ticks_lost", "overruns")
     keys += ("longest_gap_ms", "gaps_held", "commands_held", "realtime")
     errors = errors or {}
-    return {
+    out = {
         **{k: timing[k] for k in keys if k in timing},
         "period_p99_ms": timing.get("period", {}).get("p99_ms"),
         "frames_lost": errors.get("ticks_missed", 0) + errors.get("bad_frames", 0),
     }
+    rig = timing.get("rig_controller")
+    if rig is not None:  # the law ran on the rig: its own period error, rig clock
+        error = rig.get("period_error", {})
+        out["rig_controller"] = {
+            "law": rig["law"],
+            "reports": rig["reports"],
+            "reports_missing": rig["reports_missing"],
+            "period_error_p50_ms": error.get("p50_ms"),
+            "period_error_p99_ms": error.get("p99_ms"),
+            "period_error_max_ms": error.get("max_ms"),
+        }
+    return out
 
 
 def run_on_device(
@@ -106,6 +125,7 @@ def run_on_device(
     progress: Callable[[float], None] | None = None,
     law: str = "paper",
     lqr_weights: tuple[Sequence[float], Sequence[float]] | None = None,
+    on_rig: bool = False,
 ) -> RunResult:
     """Run ``scenario`` on a rig; write ``log.csv`` (+ sidecar), ``metrics.json``, figures.
 
@@ -119,6 +139,8 @@ def run_on_device(
     diagonals of Q and R); the rig loop runs either compiled. An identification scenario's
     schedule (:mod:`twin.schedule`) is applied per rig tick by the loop
     (:class:`drivers.loop._Tick`), its voltage offsets logged after the standard columns.
+    ``on_rig``: the rig runs the law at its own tick (:mod:`drivers.onrig`; no schedule); the
+    sidecar's ``controller.location`` says where.
 
     Raises
     ------
@@ -127,6 +149,13 @@ def run_on_device(
     UserError
         For an initial pose: a physical rig starts where it is.
     """
+    if on_rig and pacing != "telemetry":  # the rig paces its law; the host loop only logs
+        raise UserError("--pacing timer: with --on-rig the rig paces its own law (the host logs)")
+    if on_rig and scenario.schedule is not None:  # the protocol streams set-points, not rows
+        raise UserError(
+            "run ident --on-rig: the rig's law takes set-points and voltage offsets only; "
+            "run the identification experiment on the host loop (drop --on-rig)"
+        )
     if scenario.pitch0 is not None or scenario.yaw0 != 0.0:
         raise UserError("a rig starts where it is (its rest pose): drop the initial pose flags")
     gains = gains if gains is not None else PAPER_TABLE_GAINS
@@ -142,6 +171,8 @@ def run_on_device(
     clear_run_outputs(out)
     log_path = out / "log.csv"
     meta = _metadata(scenario, device, rig, controller_metadata(heli, options), pacing)
+    meta["controller"]["location"] = "rig" if on_rig else "host"
+    rig_law = _rig_law(heli, controller) if on_rig else None
     refs = (scenario.pitch_ref, scenario.yaw_ref)
 
     def reference(t: float) -> tuple[float, float]:
@@ -151,7 +182,7 @@ def run_on_device(
 
     loop = run_loop(
         device, controller, reference, scenario.duration, log_path, meta,
-        pacing=pacing, stale_after_s=stale_after_s, schedule=scenario.schedule,
+        pacing=pacing, stale_after_s=stale_after_s, schedule=scenario.schedule, on_rig=rig_law,
     )  # fmt: skip
     metrics = run_metrics(log_path, rig.params, scenario)
     metrics["loop"] = loop_summary(loop.timing, loop.errors)
@@ -166,6 +197,13 @@ def run_on_device(
     if figures:
         result.figures = write_figures(log_path, out, rig.params)
     return result
+
+
+def _rig_law(law: Law, controller: Controller) -> RigLaw:
+    """The law to load into the rig, with the disturbance's voltages if ``controller`` has
+    them."""
+    offset = controller.voltages if isinstance(controller, InputDisturbance) else None
+    return RigLaw(law, offset)
 
 
 def _metadata(
