@@ -24,6 +24,7 @@ from twin.parameters import (
     SECTIONS,
     Param,
 )
+from twin.thrust import as_curve, table_text
 
 __all__ = ["check", "check_consistency", "expand", "read_config"]
 
@@ -131,12 +132,15 @@ def check(value: Any, param: Param, field: str) -> Any:
     elif param.kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise UserError(f"{field} must be an integer, got {value!r}")
+    elif param.kind is tuple:  # a thrust curve: a name, or a table of [V, V_eff] rows
+        value = as_curve(value)
     elif not isinstance(value, str):
         raise UserError(f"{field} must be a string, got {value!r}")
     problem = param.check(value)
     if problem:
-        unit = f" ({param.unit})" if param.unit else ""
-        raise UserError(f"{field} must be {problem}{unit}, got {value!r}")
+        unit = f" ({param.unit})" if param.unit and param.kind is not tuple else ""
+        shown = table_text(value) if param.kind is tuple else repr(value)
+        raise UserError(f"{field} must be {problem}{unit}, got {shown}")
     return value
 
 
@@ -152,6 +156,12 @@ def check_consistency(p: Mapping[str, Any], where: str) -> None:
             f"the body's own yaw inertia I_zz = J_eq_p = {roll} kg m^2 (the yoke's share must "
             "be positive)"
         )
+    for rotor, axis, limit in (("pitch", "p", "v_pitch_max"), ("yaw", "y", "v_yaw_max")):
+        if p[f"{rotor}_curve"] == "quadratic" and p[f"dead_band_{axis}"] >= p[limit]:
+            raise UserError(
+                f"{where}: propellers.dead_band_{axis} ({p[f'dead_band_{axis}']} V) must be "
+                f"below limits.{limit} ({p[limit]} V): the {rotor} rotor would never thrust"
+            )
     ratio = p["control_rate"] * p["timestep"]
     n = round(1.0 / ratio)
     if n < 1 or abs(n * ratio - 1.0) > 1e-9:

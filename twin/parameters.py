@@ -14,6 +14,8 @@ from typing import Any
 
 import mujoco
 
+from twin.thrust import curve_problem
+
 __all__ = [
     "ALIASES",
     "CONTROL_LOCATIONS",
@@ -40,7 +42,7 @@ class Param:
     """One rig parameter: where it lives in a config file, its unit and its valid range."""
 
     section: str
-    kind: type
+    kind: type  # float, int, str, or tuple: a thrust curve (a name or a table)
     unit: str
     doc: str
     check: Callable[[Any], str | None] = lambda v: None
@@ -64,6 +66,36 @@ def _sign(v: int) -> str | None:
 
 def _one_of(options: tuple[str, ...]) -> Callable[[str], str | None]:
     return lambda v: None if v in options else "one of " + ", ".join(repr(o) for o in options)
+
+
+def _curve_params(rotor: str, axis: str) -> dict[str, Param]:
+    """The keys of one rotor's thrust curve (``axis``: the suffix ``p`` or ``y``)."""
+    return {
+        f"{rotor}_curve": Param(
+            "propellers",
+            tuple,
+            "V",
+            f"{rotor} rotor's thrust curve: 'linear' (V_eff = V), 'quadratic' or [[V, V_eff], ...]",
+            curve_problem,
+        ),
+        f"dead_band_{axis}": Param(
+            "propellers", float, "V", f"quadratic {rotor} curve's dead band V0", _non_negative
+        ),
+        f"v_ref_{axis}": Param(
+            "propellers",
+            float,
+            "V",
+            f"quadratic {rotor} curve's V_ref: V_eff = sign(V) max(|V| - V0, 0)^2 / V_ref",
+            _positive,
+        ),
+        f"curve_scale_{axis}": Param(
+            "propellers",
+            float,
+            "",
+            f"scale on the {rotor} curve's V_eff, linear or table (linear: V_eff = c V)",
+            _positive,
+        ),
+    }
 
 
 PARAMETERS: dict[str, Param] = {
@@ -102,6 +134,9 @@ PARAMETERS: dict[str, Param] = {
     "K_yp": Param("propellers", float, "N m/V", "yaw torque per pitch-motor volt", _non_negative),
     "r_p": Param("propellers", float, "m", "pitch rotor arm from the pitch axis", _positive),
     "r_y": Param("propellers", float, "m", "yaw rotor arm from the pitch axis", _positive),
+    # Thrust curves (twin/thrust.py): each rotor's torques are its K times V_eff = curve(V).
+    **_curve_params("pitch", "p"),
+    **_curve_params("yaw", "y"),
     "v_pitch_max": Param("limits", float, "V", "pitch motor voltage limit (+-)", _positive),
     "v_yaw_max": Param("limits", float, "V", "yaw motor voltage limit (+-)", _positive),
     "pitch_min": Param("limits", float, "rad", "lower pitch hardware stop (rest pose)", _finite),

@@ -188,6 +188,20 @@ VARIANTS = {
         -0.3,
         0.1,
     ),
+    "thrust curves, friction, lags": (  # the other way round from test_single's case
+        lambda: load_rig(
+            pitch_curve=[[2.0, 1.0], [12.0, 13.0], [24.0, 25.0]],
+            yaw_curve="quadratic",
+            dead_band_y=0.5,
+            v_ref_y=6.0,
+            F_y=0.01,
+            motor_lag=0.025,
+        ),
+        0.1,
+        0.2,
+        None,
+        0.0,
+    ),
 }
 
 

@@ -40,3 +40,38 @@ def test_acceptance_six_parameters(tmp_path):
     for n in names:
         assert getattr(fitted.params, n) == pytest.approx(result.fitted[n]), n
     assert "Parameters" in paths["sysid_report"].read_text()
+
+
+def test_a_fit_through_a_thrust_curve(tmp_path):
+    """The fit's rollouts take the rig's curve: a quadratic pitch rotor, as the twin has it
+    (V_ref = 24 V keeps the excitation clear of the stops; from farther off, 30 % damping and
+    15 % thrust, this fit stops in a local minimum)."""
+    nominal = load_rig(locked_axis="yaw", pitch_curve="quadratic", dead_band_p=1.0, v_ref_p=24.0)
+    truth = perturbed_rig(nominal, {"B_p": 1.15, "K_pp": 1.05}, input_delay=0.0)
+    assert truth.params.pitch_curve == "quadratic"
+    log = synthetic_log(tmp_path / "p.csv", truth=truth, nominal=nominal, duration=12.0)
+    result = fit_rig([log], ["B_p", "K_pp"], nominal, max_iters=30, rounds=2)
+    assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
+    assert result.fitted["K_pp"] == pytest.approx(truth.params.K_pp, rel=0.02)
+    assert result.fit_percent_after["pitch"] > result.fit_percent_before["pitch"] + 100
+
+
+def test_a_fitted_motor_lag_reaches_both_motors(tmp_path):
+    """The fit's motor_lag sets both motors' lags (their own keys would win over the alias)."""
+    nominal = load_rig(locked_axis="yaw")
+    truth = load_rig(locked_axis="yaw", motor_lag=0.04)
+    log = synthetic_log(tmp_path / "p.csv", truth=truth, nominal=nominal, duration=12.0)
+    result = fit_rig([log], ["B_p", "motor_lag"], nominal, max_iters=30, rounds=2)
+    assert result.fitted["motor_lag"] == pytest.approx(0.04, rel=0.05)
+    p = result.rig.params
+    assert p.motor_lag_p == p.motor_lag_y == result.fitted["motor_lag"]
+
+
+def test_a_rig_whose_motors_lag_differently_is_fitted(tmp_path):
+    """RigParams.motor_lag is NaN there: the fit keeps each motor's own lag."""
+    nominal = load_rig(locked_axis="yaw", motor_lag_p=0.04, motor_lag_y=0.01)
+    truth = perturbed_rig(nominal, {"B_p": 1.2}, input_delay=0.0)
+    log = synthetic_log(tmp_path / "p.csv", truth=truth, nominal=nominal, duration=12.0)
+    result = fit_rig([log], ["B_p"], nominal, max_iters=30, rounds=2)
+    assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
+    assert (result.rig.params.motor_lag_p, result.rig.params.motor_lag_y) == (0.04, 0.01)
