@@ -256,18 +256,14 @@ def run_loop(
     DeviceFault
         The run ended early; one line says why, at what time, and where the log is.
     """
-    if pacing not in ("telemetry", "timer"):
-        raise ValueError(f"pacing must be 'telemetry' or 'timer', got {pacing!r}")
-    if not (duration > 0 and math.isfinite(duration)):
-        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+    _check_args(pacing, duration)
     period = period_s if period_s is not None else rig.params.control_period
     limits = soft_limits if soft_limits is not None else default_soft_limits(rig)
     tick = _Tick(controller, (rig.params.v_pitch_max, rig.params.v_yaw_max), schedule)
     timing = _Timing(int(duration / period * 1.5) + 1000, period, stale_after_s)
     meta = {**rig.metadata(), "pacing": pacing, "period_s": period, "soft_limits_rad": list(limits)}
     meta.update(stale_after_s=stale_after_s, **(metadata or {}))
-    # The sink process formats the log on the other core: a block written in the loop would
-    # stall a 1 kHz loop for milliseconds (twin/logs/sink.py).
+    # The sink process formats the log on the other core (a block written here stalls 1 kHz)
     writer = LogWriter(log_path, (*EXTRA_COLUMNS, *tick.exc_columns), meta, background=True)
     run = _Run(rig, tick, reference, duration, limits, Pacer(rig, pacing, period, stale_after_s),
                on_rig)  # fmt: skip
@@ -279,6 +275,14 @@ def run_loop(
             f"log {writer.path} flushed with {writer.rows} rows"
         ) from cause
     return LoopResult(writer.path, writer.rows, run.t, status, summary, errors)
+
+
+def _check_args(pacing: str, duration: float) -> None:
+    """Refuse a pacing that is not one, or a duration that is not a positive number of s."""
+    if pacing not in ("telemetry", "timer"):
+        raise ValueError(f"pacing must be 'telemetry' or 'timer', got {pacing!r}")
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
 
 
 def _execute(

@@ -149,15 +149,7 @@ def run_on_device(
     UserError
         For an initial pose: a physical rig starts where it is.
     """
-    if on_rig and pacing != "telemetry":  # the rig paces its law; the host loop only logs
-        raise UserError("--pacing timer: with --on-rig the rig paces its own law (the host logs)")
-    if on_rig and scenario.schedule is not None:  # the protocol streams set-points, not rows
-        raise UserError(
-            "run ident --on-rig: the rig's law takes set-points and voltage offsets only; "
-            "run the identification experiment on the host loop (drop --on-rig)"
-        )
-    if scenario.pitch0 is not None or scenario.yaw0 != 0.0:
-        raise UserError("a rig starts where it is (its rest pose): drop the initial pose flags")
+    _check_run(scenario, pacing, on_rig)
     gains = gains if gains is not None else PAPER_TABLE_GAINS
     options = dict(controller_options or {})
     heli = make_law(
@@ -184,8 +176,33 @@ def run_on_device(
         device, controller, reference, scenario.duration, log_path, meta,
         pacing=pacing, stale_after_s=stale_after_s, schedule=scenario.schedule, on_rig=rig_law,
     )  # fmt: skip
+    result = _outputs(log_path, rig, scenario, loop_summary(loop.timing, loop.errors), compare)
+    if figures:
+        result.figures = write_figures(log_path, out, rig.params)
+    return result
+
+
+def _check_run(scenario: Scenario, pacing: Pacing, on_rig: bool) -> None:
+    """Refuse, in one line, what a rig cannot run (before anything is connected or enabled)."""
+    if on_rig and pacing != "telemetry":  # the rig paces its law; the host loop only logs
+        raise UserError("--pacing timer: with --on-rig the rig paces its own law (the host logs)")
+    if on_rig and scenario.schedule is not None:  # the protocol streams set-points, not rows
+        raise UserError(
+            "run ident --on-rig: the rig's law takes set-points and voltage offsets only; "
+            "run the identification experiment on the host loop (drop --on-rig)"
+        )
+    if scenario.pitch0 is not None or scenario.yaw0 != 0.0:
+        raise UserError("a rig starts where it is (its rest pose): drop the initial pose flags")
+
+
+def _outputs(
+    log_path: Path, rig: Rig, scenario: Scenario, loop: dict[str, Any], compare: bool
+) -> RunResult:
+    """A finished run's metrics (with the loop's timing and the twin comparison, if asked),
+    written to ``metrics.json`` beside the log."""
+    out = log_path.parent
     metrics = run_metrics(log_path, rig.params, scenario)
-    metrics["loop"] = loop_summary(loop.timing, loop.errors)
+    metrics["loop"] = loop
     if compare:
         comps, paths = compare_with_counterparts(log_path, rig, out / "compare")
         metrics["comparison"] = {
@@ -193,10 +210,7 @@ def run_on_device(
             **{c.label: {"passed": c.passed, "lag_s": c.lag.lag} for c in comps},
         }
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    result = RunResult(log=log_path, metrics=metrics)
-    if figures:
-        result.figures = write_figures(log_path, out, rig.params)
-    return result
+    return RunResult(log=log_path, metrics=metrics)
 
 
 def _rig_law(law: Law, controller: Controller) -> RigLaw:
