@@ -9,9 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from contextlib import nullcontext
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from helitwin._common import (
     Progress,
@@ -36,6 +37,12 @@ from helitwin._ident_flags import (
     staircase_curves,
 )
 from twin.errors import UserError
+
+if TYPE_CHECKING:
+    from controllers import HeliGains
+    from twin.experiments import RunResult
+    from twin.rig import Rig
+    from twin.scenario import Scenario
 
 # Imports inside functions: start-up time. A command imports the twin (MuJoCo, numba, scipy,
 # matplotlib: up to seconds) only when it runs, so that the parser and --help of every command
@@ -147,7 +154,6 @@ def _check_run_flags(args: argparse.Namespace, params: Any) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     headless_gl_default()  # a rig run's compare report draws an animation offscreen
-    from twin.experiments import run_experiment
 
     rig, driver = _rig_and_driver(args)
     _check_run_flags(args, rig.params)
@@ -177,22 +183,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                 stale_after_s=STALE_AFTER_S if stale is None else stale / 1e3,
             )  # fmt: skip
     else:
-        from twin.rig import load_rig
-
         if args.on_rig:
             raise UserError("--on-rig: the law runs on a rig; name one with --rig")
-        result = run_experiment(
-            scenario,
-            out,
-            rig,
-            gains,
-            _controller_options(args),
-            encoder_noise=args.noise,
-            seed=args.seed,
-            progress=progress,
-            controller_rig=load_rig(args.controller_rig) if args.controller_rig else None,
-            **law,
-        )
+        result = _run_twin(args, scenario, out, rig, gains, law, progress)
     progress.done()
     if scenario.name == "ident-staircase":
         staircase_curves(result, rig, out)
@@ -215,12 +208,46 @@ def cmd_run(args: argparse.Namespace) -> int:
                 if isinstance(v, dict)
             )
             print(f"twin counterparts: {verdicts}; report {comparison['report']}")
-    if args.view:
+    if args.view and driver is not None:  # a rig run is replayed once it is over
         from twin.logs import read_log
         from twin.render.viewer import view_log
 
         view_log(read_log(result.log))
     return 0
+
+
+def _run_twin(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    out: Path,
+    rig: Rig,
+    gains: HeliGains,
+    law: dict[str, Any],
+    progress: Progress,
+) -> RunResult:
+    """``run`` in the twin; with ``--view``, MuJoCo's viewer follows it live, then holds."""
+    from twin.experiments import run_experiment
+    from twin.render.viewer import LiveView
+    from twin.rig import load_rig
+
+    with LiveView() if args.view else nullcontext() as live:
+        result = run_experiment(
+            scenario,
+            out,
+            rig,
+            gains,
+            _controller_options(args),
+            encoder_noise=args.noise,
+            seed=args.seed,
+            progress=progress,
+            controller_rig=load_rig(args.controller_rig) if args.controller_rig else None,
+            **law,
+            loop=live.loop if live is not None else None,
+        )
+        if live is not None:
+            progress.done()
+            live.hold()  # the last pose until the window is closed
+    return result
 
 
 def _loop_line(loop: dict[str, Any]) -> str:
@@ -406,7 +433,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     controller_flags(p)
     p.add_argument("--noise", type=non_negative_float, default=0.0, help="encoder noise, rad")
     p.add_argument("--seed", type=int, default=0)
-    view = "then replay the run in MuJoCo's viewer at the wall clock (needs a display)"
+    view = "follow a twin run live in MuJoCo's viewer (a rig run: after it); needs a display"
     p.add_argument("--view", action="store_true", help=view)
     gain_flags(p, default_spec=False)
     p.add_argument(

@@ -151,6 +151,7 @@ def run_experiment(
     controller_rig: Rig | None = None,
     law: str = "paper",
     lqr_weights: tuple[Sequence[float], Sequence[float]] | None = None,
+    loop: Loop | None = None,
 ) -> RunResult:
     """Run a scenario in the twin; write ``log.csv`` (+ ``log.json``), figures, ``metrics.json``.
 
@@ -176,6 +177,9 @@ def run_experiment(
         The rig whose numbers configure the controller (decoupling matrix, gravity bias,
         limits), when it is not the simulated one: a controller designed for the nominal
         rig running on a different real one, as in ``helitwin montecarlo``.
+    loop
+        What runs the periods (:func:`simulate`'s ``loop``; the compiled loop if None), e.g.
+        a live viewer's (:class:`twin.render.viewer.LiveView`).
     """
     rig = rig if rig is not None else load_rig()
     gains = gains if gains is not None else PAPER_TABLE_GAINS
@@ -202,7 +206,7 @@ def run_experiment(
         "seed": seed,
     }
     with LogWriter(log_path, RUN_EXTRA_COLUMNS, meta, background="auto") as log:
-        simulate(twin, controller, scenario, log, progress)
+        simulate(twin, controller, scenario, log, progress, loop=loop or single.simulate)
         warnings = twin.warnings()
         log.update(mujoco_warnings=warnings)
     metrics = run_metrics(log_path, rig.params, scenario)

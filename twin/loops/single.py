@@ -208,6 +208,8 @@ def simulate(
     log: PackedRows | None,
     progress: Callable[[float], None] | None = None,
     schedule: Schedule | None = None,
+    *,
+    block_periods: int | None = None,
 ) -> None:
     """Run ``n`` periods of a reset twin and law in blocks, appending every row to ``log``.
 
@@ -216,7 +218,8 @@ def simulate(
     called with ``k / n`` before period ``k``, at least every hundredth of the run. An
     interrupted run (Ctrl-C, an exception from ``progress``, a NaN voltage) has given ``log``
     every period it made. ``schedule`` is an identification experiment's
-    (:mod:`twin.schedule`), or None.
+    (:mod:`twin.schedule`), or None. ``block_periods`` caps the periods per compiled call
+    (and so between ``progress`` calls): a live viewer follows the run at its frame rate.
 
     Raises
     ------
@@ -227,6 +230,8 @@ def simulate(
     block = log.block_rows if log is not None else _UNLOGGED_BLOCK
     if progress is not None:
         block = min(block, max(1, n // 100))
+    if block_periods is not None:
+        block = min(block, max(1, block_periods))
     rows = np.empty((block if log is not None else 0, ROW_WIDTH))
     done = loop.status  # done[0]: rows of the last block not yet given to the log
     try:
