@@ -91,6 +91,7 @@ def cmd_import(args: argparse.Namespace) -> int:
         read_can_log,
         read_mat_log,
         write_imported,
+        zero_channels,
     )
 
     files = [Path(f) for f in args.files]
@@ -102,9 +103,15 @@ def cmd_import(args: argparse.Namespace) -> int:
         if not args.map:
             raise UserError("import: MAT files need --map, e.g. --map pitch=1:deg,yaw=2:deg,"
                             "v_pitch=3,v_yaw=4")  # fmt: skip
-        cols = read_mat_log(files, parse_channel_map(args.map, where="--map"), rig)
+        locked = rig.params.locked_axis
+        channels = parse_channel_map(args.map, where="--map", locked_axis=locked)
+        cols = read_mat_log(files, channels, rig)
         origin = {"format": "QUARC/Simulink MAT", "files": [str(f) for f in files],
                   "map": args.map}  # fmt: skip
+        zeros = zero_channels(channels, locked)
+        if zeros:
+            origin["zero_channels"] = zeros
+            origin["zero_channels_why"] = f"the rig locks its {locked} axis (rig.locked_axis)"
     else:
         if len(files) != 1:
             raise UserError("import: give one CAN log at a time")

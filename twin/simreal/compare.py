@@ -10,6 +10,10 @@ measures the gap per channel (``pitch, yaw, v_pitch, v_yaw``):
   ``yhat`` the simulated one (:func:`twin.simreal.measures.fit_percent`);
 - step metrics (:func:`twin.metrics.axis_metrics`) of each log, and their difference.
 
+A rig whose config locks an axis (``locked_axis``, named in either log's sidecar) has no
+angle and no motor on that axis: its two channels are left out of the comparison, its
+thresholds and its report (:func:`compared_channels`), rather than checked as ``nan``.
+
 :func:`check_thresholds` compares the gap with limits (:func:`load_thresholds`, TOML). The
 twin's counterparts of a rig log (the same closed-loop experiment, and the rig's voltages
 replayed open loop) are in :mod:`twin.simreal.counterparts`, the HTML report in
@@ -43,14 +47,23 @@ __all__ = [
     "ChannelGap",
     "Check",
     "Comparison",
+    "LOCKED_CHANNELS",
     "check_thresholds",
     "compare_logs",
+    "compared_channels",
+    "locked_axis_of",
     "load_thresholds",
 ]
 
 CHANNELS = ("pitch", "yaw", "v_pitch", "v_yaw")
 ANGLE_CHANNELS = ("pitch", "yaw")
 UNITS = {"pitch": "rad", "yaw": "rad", "v_pitch": "V", "v_yaw": "V"}
+# The channels a locked axis does not have (rig.locked_axis: the axis held fixed).
+LOCKED_CHANNELS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "yaw": ("yaw", "v_yaw"),
+    "pitch": ("pitch", "v_pitch"),
+}
 
 # Limits a comparison must meet. Angles in degrees, voltages in volts, lag in seconds.
 # Chosen for the Quanser rig against its twin: a fitted twin meets them with a margin, the
@@ -176,6 +189,20 @@ class Comparison:
         )
 
 
+def locked_axis_of(log: Log) -> str:
+    """The axis a log's rig held fixed (its sidecar's ``rig.params.locked_axis``), or "none"."""
+    rig = log.metadata.get("rig")
+    params = rig.get("params") if isinstance(rig, dict) else None
+    axis = params.get("locked_axis") if isinstance(params, dict) else None
+    return axis if axis in LOCKED_CHANNELS else "none"
+
+
+def compared_channels(*logs: Log) -> tuple[str, ...]:
+    """The channels of :data:`CHANNELS` that none of the logs' rigs has locked."""
+    skip = {c for log in logs for c in LOCKED_CHANNELS[locked_axis_of(log)]}
+    return tuple(c for c in CHANNELS if c not in skip)
+
+
 def _period(log: Log) -> float:
     t = log.t
     if len(t) < 2:
@@ -204,6 +231,8 @@ def _step_metrics(
     window = min(5.0, 0.25 * float(t[-1] - t[0]))
     keys = ("overshoot_percent", "rise_time", "settling_time", "steady_state_error")
     for axis in ANGLE_CHANNELS:
+        if axis not in real:
+            continue  # a locked axis
         ref = refs.get(axis, math.nan)
         if not math.isfinite(ref):
             out[axis] = None  # open loop: no reference, no step
@@ -233,7 +262,7 @@ def _gaps(
 ) -> dict[str, ChannelGap]:
     """The gap per channel of two logs on one time base (rad, V), with its lag (s)."""
     gaps = {}
-    for c in CHANNELS:
+    for c in real:
         e = real[c] - sim[c]
         gaps[c] = ChannelGap(
             rmse=float(np.sqrt(np.mean(e * e))),
@@ -281,20 +310,27 @@ def compare_logs(
     ------
     UserError
         A log that cannot be read, or logs that do not overlap in time.
+
+    Notes
+    -----
+    The channels of an axis that either log's rig locks are left out
+    (:func:`compared_channels`): ``channels``, ``real`` and ``sim`` do not hold them.
     """
     real_log = real if isinstance(real, Log) else read_log(real)
     sim_log = sim if isinstance(sim, Log) else read_log(sim)
+    channels = compared_channels(real_log, sim_log)
+    angles = [c for c in ANGLE_CHANNELS if c in channels]
     sim_t = sim_log.t + sim_time_offset
     grid = _grid(real_log, sim_t, sim_log)
     dt = float(grid[1] - grid[0])
 
     def on_grid(log: Log, t: np.ndarray, times: np.ndarray) -> dict[str, np.ndarray]:
-        return {c: np.interp(times, t, log[c]) for c in CHANNELS}
+        return {c: np.interp(times, t, log[c]) for c in channels}
 
     r = on_grid(real_log, real_log.t, grid)
     s = on_grid(sim_log, sim_t, grid)
-    lag = estimate_lag([r[c] for c in ANGLE_CHANNELS], [s[c] for c in ANGLE_CHANNELS], dt, max_lag)
-    per_channel_lag = {c: estimate_lag([r[c]], [s[c]], dt, max_lag).lag for c in CHANNELS}
+    lag = estimate_lag([r[c] for c in angles], [s[c] for c in angles], dt, max_lag)
+    per_channel_lag = {c: estimate_lag([r[c]], [s[c]], dt, max_lag).lag for c in channels}
     if remove_lag and lag.lag != 0.0:
         sim_t = sim_t + lag.lag
         grid = _grid(real_log, sim_t, sim_log)
@@ -320,11 +356,14 @@ def compare_logs(
 
 
 def check_thresholds(comp: Comparison, thresholds: Mapping[str, Any]) -> list[Check]:
-    """The checks of a comparison against limits (see :data:`DEFAULT_THRESHOLDS`)."""
+    """The checks of a comparison against limits (see :data:`DEFAULT_THRESHOLDS`).
+
+    A channel the comparison does not hold (a locked axis) is not checked.
+    """
     checks: list[Check] = []
     if "lag_s_max" in thresholds:
         checks.append(Check("|lag| s", abs(comp.lag.lag), float(thresholds["lag_s_max"]), "max"))
-    for channel in CHANNELS:
+    for channel in comp.channels:
         limits = thresholds.get(channel, {})
         gap = comp.channels[channel]
         scale = math.degrees(1.0) if channel in ANGLE_CHANNELS else 1.0

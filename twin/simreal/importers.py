@@ -19,6 +19,10 @@ any helitwin log to MAT.
 - :func:`export_mat` writes a log as MAT v5 for MATLAB: one column vector per column, the
   QUARC-style array ``data`` (time first) and the sidecar as JSON text.
 
+A log of a rig that locks an axis (``locked_axis`` in its config, e.g. a pitch-only pendulum
+with the yaw locked and its motor off) need not map that axis's channels: they are zeros
+(:func:`zero_channels`), and the sidecar says so. With the axis free, the map must name them.
+
 Importers return a :class:`twin.logs.Log`-shaped result written by :func:`write_imported`
 with a sidecar that says where the data came from.
 """
@@ -49,11 +53,15 @@ __all__ = [
     "read_can_log",
     "read_mat_log",
     "write_imported",
+    "zero_channels",
 ]
 
 ANGLES = ("pitch", "yaw", "pitch_ref", "yaw_ref")
 VOLTS = ("v_pitch", "v_yaw")
 UNITS = ("deg", "rad", "counts", "V")
+REQUIRED = ("pitch", "yaw", "v_pitch", "v_yaw")
+# The channels an axis's lock makes zero (its angle and its motor's voltage).
+_AXIS_CHANNELS = {"pitch": ("pitch", "v_pitch"), "yaw": ("yaw", "v_yaw")}
 # The 11-bit id is node_id << 5 | command_id (drivers/helitwin.dbc, ODrive CAN Simple).
 CAN_NODE_SHIFT = 5
 
@@ -67,7 +75,9 @@ class ChannelSource:
     unit: str
 
 
-def parse_channel_map(text: str, where: str = "channel map") -> dict[str, ChannelSource]:
+def parse_channel_map(
+    text: str, where: str = "channel map", locked_axis: str = "none"
+) -> dict[str, ChannelSource]:
     """``"pitch=1:deg,yaw=heli/2:deg,v_pitch=3"`` or a TOML file's path -> channel sources.
 
     Parameters
@@ -78,6 +88,9 @@ def parse_channel_map(text: str, where: str = "channel map") -> dict[str, Channe
     where
         What the errors of an inline map name as its origin (the CLI passes its flag); the
         errors of a file name the file.
+    locked_axis
+        The rig's locked axis (``"none"``, ``"pitch"`` or ``"yaw"``): its angle and voltage
+        may be left out of the map (they are zeros, :func:`zero_channels`).
 
     Returns
     -------
@@ -88,7 +101,8 @@ def parse_channel_map(text: str, where: str = "channel map") -> dict[str, Channe
     ------
     UserError
         An unknown channel or unit, a row that is not a whole number >= 1, a missing
-        required channel (pitch, yaw, v_pitch, v_yaw), or a bad TOML file.
+        required channel (pitch, yaw, v_pitch, v_yaw, less a locked axis's), or a bad
+        TOML file.
     """
     entries: list[tuple[str, str]]
     path = Path(text)
@@ -130,10 +144,29 @@ def parse_channel_map(text: str, where: str = "channel map") -> dict[str, Channe
         if r < 1:
             raise UserError(f"{where}: {channel}: row {row!r} must be a whole number >= 1")
         out[channel] = ChannelSource(var or None, r, unit)
-    missing = [c for c in ("pitch", "yaw", "v_pitch", "v_yaw") if c not in out]
-    if missing:
-        raise UserError(f"{where}: missing channel(s) {', '.join(missing)}")
+    _check_required(out, where, locked_axis)
     return out
+
+
+def _check_required(channels: Mapping[str, ChannelSource], where: str, locked: str) -> None:
+    """Refuse a map without a free axis's angle or voltage, saying why they are needed."""
+    optional = _AXIS_CHANNELS.get(locked, ())
+    missing = [c for c in REQUIRED if c not in channels and c not in optional]
+    if not missing:
+        return
+    axes = sorted({c.removeprefix("v_") for c in missing})
+    free = " and ".join(axes)
+    raise UserError(
+        f"{where}: missing channel(s) {', '.join(missing)}: the rig's {free} "
+        f"{'axes are' if len(axes) > 1 else 'axis is'} free (rig.locked_axis = {locked!r}), "
+        "so the twin needs its angle and motor voltage; for a log of a rig with that axis "
+        f'locked, give a rig config with locked_axis = "{axes[0]}"'
+    )
+
+
+def zero_channels(channels: Mapping[str, ChannelSource], locked_axis: str) -> list[str]:
+    """The base channels a map leaves out because the rig locks their axis (zeros)."""
+    return [c for c in _AXIS_CHANNELS.get(locked_axis, ()) if c not in channels]
 
 
 def _arrays_in(path: Path) -> dict[str, np.ndarray]:
@@ -209,8 +242,9 @@ def read_mat_log(
     ------
     UserError
         A file that is not a MAT file, a named array that is not there, a row beyond the
-        array, or times that do not increase.
+        array, times that do not increase, or a free axis's channel missing from the map.
     """
+    _check_required(channels, "channel map", rig.params.locked_axis)
     arrays = _arrays_of_files(paths)
     files = ", ".join(str(p) for p in paths)
 
@@ -272,6 +306,8 @@ def read_mat_log(
             else:
                 v = cal.yaw_zero + cal.yaw_sign * v * cal.yaw_resolution
         cols[channel] = np.asarray(v, dtype=float)
+    for c in zero_channels(channels, rig.params.locked_axis):
+        cols[c] = np.zeros(len(t))  # a locked axis: no motion, its motor off
     nan = np.full(len(t), math.nan)
     return {"t": t, **{c: cols.get(c, nan) for c in BASE_COLUMNS[1:]}}
 

@@ -46,11 +46,13 @@ def _slug(text: str) -> str:
 
 def plot_comparison(comp: Comparison, out: str | Path) -> Path:
     """Overlay and residual of every channel, as one PNG (angles in degrees)."""
+    channels = [c for c in CHANNELS if c in comp.channels]  # a locked axis has none
     fig, axes = plt.subplots(
-        len(CHANNELS), 2, figsize=(11, 2.2 * len(CHANNELS)), sharex=True, constrained_layout=True
-    )
+        len(channels), 2, figsize=(11, 2.2 * len(channels)), sharex=True, constrained_layout=True,
+        squeeze=False,
+    )  # fmt: skip
     t = comp.t
-    for row, channel in enumerate(CHANNELS):
+    for row, channel in enumerate(channels):
         scale = math.degrees(1.0) if channel in ANGLE_CHANNELS else 1.0
         ax, axr = axes[row]
         ax.plot(t, scale * comp.real[channel], lw=1.0, label="real")
@@ -103,7 +105,7 @@ def _verdict(passed: bool) -> _Raw:
 def _section(comp: Comparison, png: str) -> str:
     d = comp.as_dict()
     rows = []
-    for c in CHANNELS:
+    for c in d["channels"]:
         g = d["channels"][c]
         deg = c in ANGLE_CHANNELS
         rows.append(

@@ -24,7 +24,7 @@ from scipy.signal import lfilter
 from twin.errors import UserError
 from twin.rig import Rig, load_rig, rig_spec
 from twin.simreal.fit.chunks import Chunk, Series, make_chunks, shift_voltages
-from twin.simreal.fit.params import MIN_LAG_S
+from twin.simreal.fit.params import start_value
 from twin.simreal.measures import fit_percent
 
 __all__ = ["Problem", "threads"]
@@ -73,9 +73,13 @@ class Problem:
         self.substeps = p.substeps
         self.fixed = p.as_dict()
         self.fixed.pop("g")
-        self.fit_lag = "motor_lag" in names
-        if self.fit_lag and self.fixed["motor_lag"] < MIN_LAG_S:
-            self.fixed["motor_lag"] = 0.02  # a starting value inside the bounds
+        # ``motor_lag`` is an alias of both motors' lags (NaN when they differ): the fixed
+        # values hold the motors' own keys, and a fitted ``motor_lag`` sets both (see rig()).
+        self.fixed.pop("motor_lag")
+        if "motor_lag" in names:
+            self.fixed["motor_lag"] = max(p.motor_lag_p, p.motor_lag_y)
+        for n in names:  # a parameter that is off (0) starts from a sensible value
+            self.fixed[n] = start_value(n, float(self.fixed[n]), p)
         self.fixed_delay = float(self.fixed["input_delay"])
         model = self.rig({}).model
         self.joints = [j for j in ("pitch", "yaw") if _has_joint(model, j)]
@@ -105,14 +109,21 @@ class Problem:
     # -- models
     def rig(self, values: Mapping[str, float]) -> Rig:
         """The rig with ``values`` (fitted ones by name, SI units), without actuator delay."""
-        v = dict(self.fixed)
-        v.update(values)
+        v = self.candidate_values(values)
         v["input_delay"] = 0.0  # applied by shifting the voltages (see twin.simreal.fit)
         rig = load_rig(None, **v)
         # The fit reads the state, not the sensors, and no geom collides (contype 0): skip
         # both stages of mj_step (15 % of a step of this model).
         rig.model.opt.disableflags |= _SKIPPED_STAGES
         return rig
+
+    def candidate_values(self, values: Mapping[str, float]) -> dict[str, Any]:
+        """Every rig parameter of a candidate: the fixed ones with ``values`` on top."""
+        v = dict(self.fixed)
+        v.update(values)
+        if "motor_lag" in v:
+            v["motor_lag_p"] = v["motor_lag_y"] = v.pop("motor_lag")
+        return v
 
     def values_of(self, params: sysid.ParameterDict) -> dict[str, float]:
         """The fitted parameters' values by name (SI units)."""
@@ -124,24 +135,27 @@ class Problem:
         values = {k: v for k, v in self.values_of(params).items() if k != "input_delay"}
         return self.rig(values).model
 
-    def delay_lag(self, values: Mapping[str, float]) -> tuple[float, float]:
-        """Input delay and motor lag (s) of a candidate, the fixed ones if not fitted."""
-        delay = values.get("input_delay", self.fixed_delay)
-        lag = values.get("motor_lag", float(self.fixed["motor_lag"]))
-        return float(delay), float(lag)
+    def delay_lag(self, values: Mapping[str, float]) -> tuple[float, tuple[float, float]]:
+        """Input delay and the two motor lags (s) of a candidate, fixed ones if not fitted."""
+        v = self.candidate_values(values)
+        return float(v["input_delay"]), (float(v["motor_lag_p"]), float(v["motor_lag_y"]))
 
     def spec(self) -> mujoco.MjSpec:
         """The rig's spec, built the way :func:`twin.rig.load_rig` builds it (no delay).
 
         sysid keeps a spec per model group (it compiles it once to check the data's shapes).
         """
-        values = dict(self.fixed)
+        values = self.candidate_values({})
         values["input_delay"] = 0.0
         return rig_spec(values)
 
     # -- the chunks as the rollouts see them
     def initial_state(self, model: mujoco.MjModel, ch: Chunk, act: np.ndarray | None) -> np.ndarray:
-        """MuJoCo's full physics state of ``model`` at a chunk's start, filter state ``act``."""
+        """MuJoCo's full physics state of ``model`` at a chunk's start, filter states ``act``.
+
+        ``act`` holds the filter state of each motor that has one (a motor without lag has
+        no state in MuJoCo).
+        """
         qpos, qvel = np.zeros(model.nq), np.zeros(model.nv)
         for c, j in enumerate(self.joints):  # qpos is in tree order: yaw before pitch
             jid = model.joint(j).id
@@ -149,30 +163,33 @@ class Problem:
             qvel[model.jnt_dofadr[jid]] = ch.qvel[c]
         return sysid.create_initial_state(model, qpos, qvel, act if model.na else None)
 
-    def controls(self, ch: Chunk, delay: float, lag: float) -> tuple[np.ndarray, np.ndarray]:
-        """Shifted voltages of a chunk's physics steps, and the motor filter state at k0.
+    def controls(
+        self, ch: Chunk, delay: float, lags: tuple[float, float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Shifted voltages of a chunk's physics steps, and the motors' filter states at k0.
 
         Returns ``(n - 1) * substeps`` rows of voltages (V) for the chunk's ``n - 1`` control
-        periods, and the two filter states (V).
+        periods, and the filter state (V) of each motor with a lag (``lags``: pitch, yaw, s).
         """
         volts = self.series[ch.log_index].volts
         steps = delay / self.ts
         u = shift_voltages(volts, ch.k0, ch.n - 1, steps, self.substeps)
-        act = np.zeros(2)
-        if lag > 0:
+        act = []
+        for c, lag in enumerate(lags):
+            if lag <= 0:
+                continue  # no filter, no state
             back = min(ch.k0, math.ceil(10 * lag / self.dt) + 1)
-            if back > 0:
-                hist = shift_voltages(volts, ch.k0 - back, back, steps, self.substeps)
-                # MuJoCo's exact filter per physics step: a[j+1] = a[j] + alpha (u[j] - a[j]),
-                # from a = u at the window start.
-                alpha = 1.0 - math.exp(-self.ts / lag)
-                zi = (1.0 - alpha) * hist[0]
-                for c in range(2):
-                    y, _ = lfilter([alpha], [1.0, alpha - 1.0], hist[:, c], zi=[zi[c]])
-                    act[c] = y[-1]
-            else:
-                act = u[0].copy()
-        return u, act
+            if back == 0:
+                act.append(float(u[0, c]))
+                continue
+            hist = shift_voltages(volts, ch.k0 - back, back, steps, self.substeps)
+            # MuJoCo's exact filter per physics step: a[j+1] = a[j] + alpha (u[j] - a[j]),
+            # from a = u at the window start.
+            alpha = 1.0 - math.exp(-self.ts / lag)
+            zi = (1.0 - alpha) * hist[0, c]
+            y, _ = lfilter([alpha], [1.0, alpha - 1.0], hist[:, c], zi=[zi])
+            act.append(float(y[-1]))
+        return u, np.array(act)
 
     def chunk_fit_percent(self, preds: Sequence[Any]) -> dict[str, float]:
         """Fit percent per angle over all chunks (each chunk about its own mean)."""

@@ -5,6 +5,13 @@ described in :mod:`twin.simreal.fit`; this module puts its parts in order: the l
 control-period grid and in chunks, the starting parameters within their bounds, a first
 round with the chunks' states held, projected rounds until they converge, the delay on whole
 physics steps, and the confidence intervals.
+
+The objective (:data:`OBJECTIVES`) is the chunked prediction (``"chunks"``: every chunk from
+its own fitted state) or the free run (``"free"``: one chunk per log, the whole log from its
+fitted initial state). Either way the fit is judged by the free run
+(:func:`twin.simreal.fit.freerun.free_run_fit`) before and after; a parameter whose 95 %
+interval is infinite or wider than its value is not identified and keeps its initial value
+(:attr:`FitResult.unidentified` says which experiment would excite it).
 """
 
 from __future__ import annotations
@@ -12,24 +19,32 @@ from __future__ import annotations
 import io
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from mujoco import sysid
 
 from twin.errors import UserError
 from twin.logs import Log, read_log
 from twin.rig import PARAMETERS, Rig, RigParams, load_rig
 from twin.simreal.fit.chunk_states import refine_states
-from twin.simreal.fit.chunks import CHUNK_S, uniform_series
+from twin.simreal.fit.chunks import CHUNK_S, Series, uniform_series
+from twin.simreal.fit.freerun import free_run_fit
 from twin.simreal.fit.params import FITTABLE, check_param_names
 from twin.simreal.fit.problem import Problem
 from twin.simreal.fit.residual import model_sequences, quiet_sysid, residual_fn
 from twin.simreal.fit.stages import ROUND_ITERS, Stage, converged, delay_on_grid, optimize
 
-__all__ = ["FitResult", "fit_rig"]
+__all__ = ["OBJECTIVES", "FitResult", "fit_rig", "identifiability"]
+
+# What the optimiser minimises: each log's free run; chunked predictions; the chunks first,
+# then the free run from their result.
+OBJECTIVES = ("free", "chunks", "staged")
+DEFAULT_OBJECTIVE = "staged"  # the best free run on the tests (README, "From a real log ...")
 
 
 @dataclass
@@ -45,6 +60,12 @@ class FitResult:
     start_rig: Rig
     fit_percent_before: dict[str, float]
     fit_percent_after: dict[str, float]
+    #: Free-run fit percent per log (its path) and angle, of the start and written rigs.
+    free_run_before: dict[str, dict[str, float]]
+    free_run_after: dict[str, dict[str, float]]
+    #: Parameters not identified (kept at their initial value), with what would excite them.
+    unidentified: dict[str, str]
+    objective: str
     chunks: int
     chunk_s: float
     seconds: float
@@ -53,6 +74,15 @@ class FitResult:
     #: The values before the input delay was fitted on whole physics steps (s, SI units).
     continuous: dict[str, float] = field(default_factory=dict)
     _sysid: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def worse(self) -> bool:
+        """Whether the written rig's free run fits any log's angle worse than the start's."""
+        return any(
+            not (after >= self.free_run_before[log][axis] - 1e-9)
+            for log, angles in self.free_run_after.items()
+            for axis, after in angles.items()
+        )
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary (``fit.json``)."""
@@ -76,6 +106,13 @@ class FitResult:
                 "before": clean(self.fit_percent_before),
                 "after": clean(self.fit_percent_after),
             },
+            "fit_percent_free_run": {
+                "before": {k: clean(v) for k, v in self.free_run_before.items()},
+                "after": {k: clean(v) for k, v in self.free_run_after.items()},
+            },
+            "worse": self.worse,
+            "unidentified": dict(self.unidentified),
+            "objective": self.objective,
             "continuous": dict(self.continuous),
             "chunks": self.chunks,
             "chunk_s": self.chunk_s,
@@ -98,10 +135,10 @@ def _written(name: str, value: float, p: RigParams) -> float:
 
 def _start_params(prob: Problem, rig: Rig) -> sysid.ParameterDict:
     """The fitted parameters at the rig's values, within their bounds (:data:`FITTABLE`)."""
-    start_values = {n: float(prob.fixed[n]) for n in prob.names}
+    start_values = {n: float(prob.fixed[n]) for n in prob.names}  # started if off
     params = sysid.ParameterDict()
     for n in prob.names:
-        lo, hi = FITTABLE[n](start_values[n], rig.params)
+        lo, hi = FITTABLE[n].bounds(start_values[n], rig.params)
         v = min(max(start_values[n], lo), hi)
         params.add(sysid.Parameter(n, nominal=v, min_value=lo, max_value=hi))
     params.move_off_bounds()
@@ -166,19 +203,70 @@ def _solve(
         opt_params = stage.params
         res_star, preds1, _ = fn(opt_params.as_vector(), opt_params, return_pred_all=True)
         # Intervals from the continuous fit's Jacobian: they include the delay's uncertainty
-        # (the grid stage freezes it), and sysid's report wants all parameters alike.
+        # (the grid stage freezes it), and sysid's report wants all parameters alike. A
+        # singular Jacobian gives inf or nan, which identifiability() turns into words.
         assert continuous.result is not None
-        _, intervals = sysid.calculate_intervals(res_star, continuous.result.jac)
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            _, intervals = sysid.calculate_intervals(res_star, continuous.result.jac)
         report_params = opt_params.copy()
         for _, p in report_params.items():
             p.frozen = False
     return _Run(seqs, fn, preds0, preds1, continuous, opt_params, report_params, intervals)
 
 
-def _fitted_rig(prob: Problem, written: Mapping[str, float]) -> Rig:
-    """The starting rig with the written values (SI units), named as fitted."""
-    values = dict(prob.fixed)
-    values.update(written)
+def identifiability(
+    fitted: Mapping[str, float], interval95: Mapping[str, float]
+) -> dict[str, str]:
+    """The parameters a fit could not identify, each with why and what would excite it.
+
+    A parameter is not identified when its 95 % half-width is not finite (a singular
+    Jacobian: the logs do not move the prediction with it) or wider than its value.
+
+    Parameters
+    ----------
+    fitted
+        Fitted values by name (SI units).
+    interval95
+        Their 95 % confidence half-widths (same units).
+
+    Returns
+    -------
+    dict
+        A one-line message by parameter name, for the unidentified ones only.
+    """
+    out = {}
+    for n, v in fitted.items():
+        w = float(interval95[n])
+        if math.isfinite(w) and w <= abs(v):
+            continue
+        out[n] = (
+            f"not identified: this log does not excite {n} (+-95 % {w:.2g} for a value of "
+            f"{v:.3g}); an experiment that would: {FITTABLE[n].experiment}"
+        )
+    return out
+
+
+def _own(rig: Rig, name: str) -> dict[str, float]:
+    """A parameter's own value in ``rig`` (SI units), ``motor_lag`` as both motors' lags."""
+    p = rig.params
+    if name == "motor_lag":
+        return {"motor_lag_p": p.motor_lag_p, "motor_lag_y": p.motor_lag_y}
+    return {name: float(getattr(p, name))}
+
+
+def _fitted_rig(
+    prob: Problem,
+    written: Mapping[str, float],
+    kept: Mapping[str, Mapping[str, float]] | None = None,
+) -> Rig:
+    """The starting rig with the written values (SI units), named as fitted.
+
+    ``kept`` holds, per unidentified parameter, the rig's own values it keeps (:func:`_own`).
+    """
+    values = prob.candidate_values(written)
+    for own in (kept or {}).values():
+        values.update(own)
     values["name"] = f"{prob.start.params.name} (fitted)"
     return load_rig(None, **values)
 
@@ -198,6 +286,31 @@ def _report_inputs(
     }
 
 
+def _clean_values(prob: Problem, values: Mapping[str, float]) -> dict[str, float]:
+    """Fitted values as a rig takes them (the delay on its physics step)."""
+    return {n: _written(n, v, prob.start.params) for n, v in values.items()}
+
+
+def _chunk_fit_percent(
+    series: list[Series], rig: Rig, names: list[str], chunk_s: float, values: Mapping[str, float]
+) -> dict[str, float]:
+    """Fit percent of the chunked prediction (each chunk from its fitted state) of ``values``.
+
+    The chunks' states are fitted for ``values`` (SI units) as the chunked objective fits
+    them, so that the figure is the same whichever objective the fit minimised.
+    """
+    prob = Problem(series, rig, names, chunk_s)
+    params = _start_params(prob, rig)
+    for n, v in values.items():
+        lo, hi = (float(b[0]) for b in params[n].get_bounds())
+        params[n].value = np.array([min(max(v, lo), hi)])
+    with quiet_sysid():
+        fn = residual_fn(prob, model_sequences(prob, prob.rig({}).model))
+        refine_states(prob, prob.values_of(params))
+        _, preds, _ = fn(params.as_vector(), params, return_pred_all=True)
+    return prob.chunk_fit_percent(preds)
+
+
 def fit_rig(
     logs: Sequence[Log | str | Path],
     names: Sequence[str],
@@ -206,6 +319,7 @@ def fit_rig(
     chunk_s: float = CHUNK_S,
     max_iters: int = 50,
     rounds: int = 10,
+    objective: str = DEFAULT_OBJECTIVE,
 ) -> FitResult:
     """Fit rig parameters to logs.
 
@@ -219,7 +333,8 @@ def fit_rig(
         The starting rig (its values are the initial guess); the reference if None. A
         ``locked_axis = "yaw"`` rig fits pitch only.
     chunk_s
-        Chunk length (s); each chunk is replayed from its logged state.
+        Chunk length (s) of the ``"chunks"`` objective; each chunk is replayed from its
+        fitted state.
     max_iters
         Iterations of the optimiser in the first round (and per delay candidate).
     rounds
@@ -228,12 +343,16 @@ def fit_rig(
         fits the parameters and states jointly for at most :data:`ROUND_ITERS` iterations,
         until a round changes no parameter by more than :data:`CONVERGED_REL`. A fitted
         input delay then gets one more fit on whole physics steps.
+    objective
+        ``"free"`` (each log's free run from its fitted initial state, the default) or
+        ``"chunks"`` (:data:`OBJECTIVES`).
 
     Returns
     -------
     FitResult
-        Initial and fitted values, 95 % confidence half-widths, the fitted rig, and the fit
-        percent of the chunked prediction before and after.
+        Initial and fitted values, 95 % confidence half-widths, the fitted rig, the fit
+        percent of the chunked prediction and of the free run before and after, and the
+        parameters that were not identified (written with their initial values).
 
     Notes
     -----
@@ -252,23 +371,48 @@ def fit_rig(
         raise UserError("fit: name at least one log")
     if rounds < 1:
         raise UserError(f"fit: rounds must be at least 1, got {rounds}")
-    prob = Problem([uniform_series(lg, rig.params) for lg in read], rig, names, chunk_s)
+    if objective not in OBJECTIVES:
+        raise UserError(f"fit: objective {objective!r}; expected one of {', '.join(OBJECTIVES)}")
+    series = [uniform_series(lg, rig.params) for lg in read]
+    whole = max(float(lg.t[-1] - lg.t[0]) for lg in read) + 1.0  # one chunk per log
+    first_s = chunk_s if objective in ("chunks", "staged") else whole
+    prob = Problem(series, rig, names, first_s)
     params = _start_params(prob, rig)
     initial = {n: float(params[n].value[0]) for n in names}
     run = _solve(prob, params, initial, max_iters, rounds)
+    evaluations = prob.evaluations
+    if objective == "staged":  # the chunks bring the parameters near, the free run finishes
+        near = _fitted_rig(prob, _clean_values(prob, prob.values_of(run.opt_params)))
+        prob = Problem(series, near, names, whole)
+        params = _start_params(prob, near)
+        run = _solve(prob, params, prob.values_of(params), max_iters, rounds)
+        prob.evaluations += evaluations
     continuous = run.continuous
     fitted = prob.values_of(run.opt_params)
-    written = {n: _written(n, v, rig.params) for n, v in fitted.items()}
+    interval95 = {n: float(w) for n, w in zip(names, run.intervals, strict=True)}
+    unidentified = identifiability(fitted, interval95)
+    own = {n: _own(rig, n) for n in unidentified}
+    written = {
+        n: max(own[n].values()) if n in own else _written(n, v, rig.params)
+        for n, v in fitted.items()
+    }
+    fitted_rig = _fitted_rig(prob, {n: v for n, v in written.items() if n not in own}, own)
+    chunked_before = _chunk_fit_percent(series, rig, names, chunk_s, initial)
+    chunked_after = _chunk_fit_percent(series, rig, names, chunk_s, written)
     return FitResult(
         names=names,
         initial=initial,
         fitted=fitted,
-        interval95={n: float(w) for n, w in zip(names, run.intervals, strict=True)},
+        interval95=interval95,
         written=written,
-        rig=_fitted_rig(prob, written),
+        rig=fitted_rig,
         start_rig=rig,
-        fit_percent_before=prob.chunk_fit_percent(run.preds_before),
-        fit_percent_after=prob.chunk_fit_percent(run.preds_after),
+        fit_percent_before=chunked_before,
+        fit_percent_after=chunked_after,
+        free_run_before={str(lg.path): free_run_fit(lg, rig) for lg in read},
+        free_run_after={str(lg.path): free_run_fit(lg, fitted_rig) for lg in read},
+        unidentified=unidentified,
+        objective=objective,
         chunks=len(prob.chunks),
         chunk_s=prob.n * prob.dt,
         seconds=time.perf_counter() - start_time,
