@@ -12,6 +12,7 @@ import math
 import sys
 import warnings
 from pathlib import Path
+from typing import Any
 
 from helitwin._common import (
     Progress,
@@ -204,31 +205,52 @@ def cmd_fit(args: argparse.Namespace) -> int:
     if args.locked_axis is not None:
         values = rig.params.as_dict()
         values.pop("g")
+        values.pop("motor_lag")  # the alias (NaN when the lags differ): each motor's own key
         values["locked_axis"] = args.locked_axis
         rig = load_rig(None, **values)
     # numpy's warnings (a singular Hessian: an interval of inf, a log of 0) become one line.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
-        result = fit_rig(args.logs, names, rig, chunk_s=args.chunk, max_iters=args.max_iters)
+        result = fit_rig(args.logs, names, rig, chunk_s=args.chunk, max_iters=args.max_iters,
+                         objective=args.objective)  # fmt: skip
         paths = write_fit_outputs(result, args.out, args.report_dir)
     _report_warnings(caught)
+    for n, message in result.unidentified.items():
+        print(f"helitwin: {message}; kept {n} = {result.written[n]:.6g}", file=sys.stderr)
+    worse = result.worse
+    if worse:
+        print("helitwin: WARNING: fit: the fitted rig's free-run fit is worse than the "
+              f"starting rig's; {paths['config']} was written, check it before using it",
+              file=sys.stderr)  # fmt: skip
+    failed = worse or (bool(result.unidentified) and not args.allow_unidentified)
     if args.json:
         print_json({**result.as_dict(), "outputs": {k: str(v) for k, v in paths.items()}})
-        return 0
-    print(f"fit of {', '.join(names)} to {len(result.logs)} log(s): {result.chunks} chunks of "
-          f"{result.chunk_s:.1f} s, {result.evaluations} rollouts of the chunks, "
-          f"{result.seconds:.1f} s")  # fmt: skip
+        return 1 if failed else 0
+    _print_fit(result, names, paths)
+    return 1 if failed else 0
+
+
+def _print_fit(result: Any, names: list[str], paths: dict[str, Path]) -> None:
+    """The fit's table and its fit percents, chunked and free run, per log and angle."""
+    print(f"fit of {', '.join(names)} to {len(result.logs)} log(s), objective "
+          f"{result.objective}: {result.chunks} chunks of {result.chunk_s:.1f} s, "
+          f"{result.evaluations} rollouts of the chunks, {result.seconds:.1f} s")  # fmt: skip
     print(f"  {'parameter':<12} {'initial':>12} {'fitted':>12} {'+-95%':>10} {'written':>12}")
     for n in names:
         ci = result.interval95[n]
+        note = "  (not identified)" if n in result.unidentified else ""
         print(f"  {n:<12} {result.initial[n]:>12.6g} {result.fitted[n]:>12.6g} "
-              f"{ci:>10.2g} {result.written[n]:>12.6g}")  # fmt: skip
+              f"{ci:>10.2g} {result.written[n]:>12.6g}{note}")  # fmt: skip
     for axis in result.fit_percent_after:
         print(f"  fit percent {axis} (chunked): {result.fit_percent_before[axis]:.1f} -> "
               f"{result.fit_percent_after[axis]:.1f}")  # fmt: skip
+    for log, angles in result.free_run_after.items():
+        for axis, after in angles.items():
+            before = result.free_run_before[log][axis]
+            print(f"  fit percent {axis} (free run, {Path(log).name}): {before:.1f} -> "
+                  f"{after:.1f}")  # fmt: skip
     print(f"wrote {paths['config']}, {paths['sysid_report']}, {paths['comparison']}, "
           f"{paths['json']}")  # fmt: skip
-    return 0
 
 
 def register(sub: argparse._SubParsersAction, rig_flag: RigFlag) -> None:
@@ -277,8 +299,10 @@ def register(sub: argparse._SubParsersAction, rig_flag: RigFlag) -> None:
     p = sub.add_parser(
         "fit",
         help="fit rig parameters to logs with mujoco.sysid; write a fitted rig config",
-        description="Replays the logged voltages through the twin in chunks, each from the "
-        "logged state, and fits the named parameters (mujoco.sysid).",
+        description="Replays the logged voltages through the twin (in chunks, each from its "
+        "fitted state, then the whole log) and fits the named parameters (mujoco.sysid). "
+        "Reports the free-run fit before and after; exit 1 when a parameter was not "
+        "identified (kept at its value) or the free run got worse, 2 for user errors.",
     )
     p.set_defaults(handler=cmd_fit)
     p.add_argument("logs", nargs="+", help="logs (CSV) with t, pitch, yaw, v_pitch, v_yaw")
@@ -288,5 +312,10 @@ def register(sub: argparse._SubParsersAction, rig_flag: RigFlag) -> None:
     p.add_argument("--chunk", type=positive_float, default=3.0, help="chunk length, s")
     p.add_argument("--max-iters", type=int, default=50, help="optimiser iterations per round")
     p.add_argument("--locked-axis", choices=("none", "pitch", "yaw"), help="override the rig's")
+    p.add_argument("--objective", choices=("staged", "free", "chunks"), default="staged",
+                   help="what the fit minimises: chunks then the free run (default), the free "
+                   "run of each whole log, or chunks each from its fitted state")  # fmt: skip
+    p.add_argument("--allow-unidentified", action="store_true",
+                   help="exit 0 even when a parameter was not identified (it keeps its value)")
     rig_flag(p)
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -119,6 +119,9 @@ def test_numpy_warnings_of_the_fit_are_one_line(tmp_path, capsys, monkeypatch):
     from helitwin.cli import main
 
     class Result:
+        unidentified: dict = {}
+        worse = False
+
         def as_dict(self):
             return {"fitted": {"B_y": 0.0}}
 

@@ -44,6 +44,7 @@ __all__ = ["OBJECTIVES", "FitResult", "fit_rig", "identifiability"]
 # What the optimiser minimises: each log's free run; chunked predictions; the chunks first,
 # then the free run from their result.
 OBJECTIVES = ("free", "chunks", "staged")
+FREE_POLISH_ITERS = 15  # optimiser iterations of the staged fit's free-run stage
 DEFAULT_OBJECTIVE = "staged"  # the best free run on the tests (README, "From a real log ...")
 
 
@@ -385,7 +386,8 @@ def fit_rig(
         near = _fitted_rig(prob, _clean_values(prob, prob.values_of(run.opt_params)))
         prob = Problem(series, near, names, whole)
         params = _start_params(prob, near)
-        run = _solve(prob, params, prob.values_of(params), max_iters, rounds)
+        # Near already: a short polish (the free run costs as much per rollout as all chunks).
+        run = _solve(prob, params, prob.values_of(params), FREE_POLISH_ITERS, 2)
         prob.evaluations += evaluations
     continuous = run.continuous
     fitted = prob.values_of(run.opt_params)
