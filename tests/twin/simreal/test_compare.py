@@ -74,3 +74,24 @@ def test_clock_offset_is_a_pure_lag(tmp_path):
     comp = compare_logs(real, sim)
     assert comp.lag.lag == pytest.approx(0.0123, abs=2e-4)
     assert compare_logs(real, sim, remove_lag=True).channels["pitch"].rmse < 1e-4
+
+
+def test_a_locked_axis_is_not_compared(tmp_path):
+    """A locked-yaw rig's logs: no yaw or v_yaw channel, check or plot (not a nan check)."""
+    from twin.simreal.report import write_report
+
+    rig = load_rig(locked_axis="yaw")
+    inp = identification_input(rig, 3.0)
+    real = replay(inp, tmp_path / "real.csv", perturbed_rig(rig, {"B_p": 1.2})).out
+    sim = replay(inp, tmp_path / "sim.csv", rig).out
+    comp = compare_logs(real, sim)
+    assert list(comp.channels) == ["pitch", "v_pitch"]
+    names = [c.name for c in comp.checks]
+    assert not [n for n in names if "yaw" in n] and "pitch fit_percent_min" in names
+    assert all(np.isfinite(c.value) for c in comp.checks)
+    paths = write_report([comp], tmp_path / "report")
+    assert "<td>v_yaw</td>" not in paths["html"].read_text()
+    assert "<td>v_pitch</td>" in paths["html"].read_text()
+    both = compare_logs(replay(inp, tmp_path / "r2.csv", load_rig()).out,
+                        replay(inp, tmp_path / "s2.csv", load_rig()).out)  # fmt: skip
+    assert list(both.channels) == ["pitch", "yaw", "v_pitch", "v_yaw"]

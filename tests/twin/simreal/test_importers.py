@@ -18,7 +18,9 @@ from twin.simreal.importers import (
     read_can_log,
     read_mat_log,
     write_imported,
+    zero_channels,
 )
+from twin.rig import load_rig
 
 DBC = "drivers/helitwin.dbc"
 MAP = "pitch=1:deg,yaw=2:deg,v_pitch=3,v_yaw=4"
@@ -157,3 +159,23 @@ def test_nan_samples_are_refused_naming_row_and_channel(tmp_path, rig, row, chan
     sio.savemat(f, {"heli": data})
     with pytest.raises(UserError, match=rf"{channel}: array 'heli' row {row} has .* sample 17"):
         read_mat_log([f], parse_channel_map(MAP), rig)
+
+
+def test_a_locked_axis_need_not_be_mapped(tmp_path):
+    """A pitch-only log (no yaw rows) imports for a locked-yaw rig: yaw and v_yaw are zeros,
+    and the sidecar says so; for a free yaw the same map is refused, saying why."""
+    t = np.arange(50) * 1e-3
+    sio.savemat(tmp_path / "A.mat", {"A": np.vstack([t, 0.1 * t])})
+    sio.savemat(tmp_path / "B.mat", {"B": np.vstack([t, 0 * t + 16.5])})
+    files = [tmp_path / "A.mat", tmp_path / "B.mat"]
+    locked = load_rig(locked_axis="yaw")
+    chans = parse_channel_map("pitch=A/1:rad,v_pitch=B/1", locked_axis="yaw")
+    cols = read_mat_log(files, chans, locked)
+    assert np.all(cols["yaw"] == 0.0) and np.all(cols["v_yaw"] == 0.0)
+    np.testing.assert_allclose(cols["pitch"], 0.1 * t)
+    assert zero_channels(chans, "yaw") == ["yaw", "v_yaw"]
+    for free in ("none", "pitch"):
+        with pytest.raises(UserError, match=r"missing channel\(s\) yaw, v_yaw: the rig's yaw"):
+            parse_channel_map("pitch=A/1:rad,v_pitch=B/1", locked_axis=free)
+    with pytest.raises(UserError, match="locked_axis = 'none'"):
+        read_mat_log(files, chans, load_rig())
