@@ -1,0 +1,66 @@
+"""The pendulum stand-in (twin/simreal/standin.py) and a new user's path on its log.
+
+The stand-in's ODE is checked against the textbook signature of Coulomb friction (the
+amplitude falls by ``4 F / k`` per period); then its MAT files go through ``import``,
+``compare`` with the published config, ``fit`` and ``compare`` with the fitted config, as a
+new user would run them on issue #11's pitch-only log.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import find_peaks
+
+from helitwin.cli import main
+from twin.simreal import standin
+
+
+def test_coulomb_friction_takes_a_constant_step_per_period():
+    """Small swings, no viscous damping: peaks fall by 4 F / k per period, with k the
+    stiffness m g |h| cos(theta_0) about the rest angle theta_0."""
+    p = dict(standin.PENDULUM_TRUTH, B_p=0.0, motor_lag_p=0.0)
+    k = p["m_heli"] * standin.G * abs(p["h_cm"])
+    t = np.arange(0, 12.0, 1e-3)
+    volts = np.full(len(t), 0.25 * k / p["K_pp"])  # a step to ~0.25 rad, from rest
+    theta = standin.simulate(p, t, volts)
+    rest = math.asin(0.25)
+    k *= math.cos(rest)
+    peaks, _ = find_peaks(theta)
+    steps = -np.diff(theta[peaks] - rest)
+    steps = steps[theta[peaks][1:] - rest > 4 * p["F_p"] / k]  # before it sticks
+    assert len(steps) >= 3
+    np.testing.assert_allclose(steps, 4 * p["F_p"] / k, rtol=0.05)
+    assert np.ptp(theta[-1000:]) == 0.0  # it stopped dead
+
+
+def _free_run_pitch(capsys, argv):
+    rc = main([*argv, "--json", "--quiet", "--no-animation"])
+    out = json.loads(capsys.readouterr().out)
+    pitch = out["comparisons"][-1]["channels"]
+    assert "yaw" not in pitch and "v_yaw" not in pitch  # the locked axis is skipped
+    return rc, pitch["pitch"]["fit_percent"]
+
+
+@pytest.mark.slow
+def test_a_new_users_import_fit_compare(tmp_path, capsys):
+    """Issue #11 section 5 on the stand-in: import + fit + compare reach >= 93 % free run."""
+    paths = standin.write_standin(tmp_path)
+    log, fitted = tmp_path / "pendulum.csv", tmp_path / "fitted.toml"
+    rig = ["--rig", str(paths["config"])]
+    assert main(["import", str(paths["A"]), str(paths["B"]), "--map",
+                 "pitch=A/1:rad,v_pitch=B/1", "--out", str(log), *rig]) == 0  # fmt: skip
+    meta = json.loads(log.with_suffix(".json").read_text())
+    assert meta["imported_from"]["zero_channels"] == ["yaw", "v_yaw"]
+    capsys.readouterr()
+    _, before = _free_run_pitch(capsys, ["compare", str(log), "--out", str(tmp_path / "c0"), *rig])
+    rc = main(["fit", str(log), "--params", "B_p,F_p,K_pp,h_cm,motor_lag_p", "--out",
+               str(fitted), "--json", *rig])  # fmt: skip
+    fit = json.loads(capsys.readouterr().out)
+    assert rc == 0 and not fit["unidentified"] and not fit["worse"]
+    rc, after = _free_run_pitch(capsys, ["compare", str(log), "--out", str(tmp_path / "c1"),
+                                         "--rig", str(fitted)])  # fmt: skip
+    assert after >= 93.0 and after > before
+    assert rc == 0  # the fitted twin passes compare's default thresholds
+    assert fit["fit_percent_free_run"]["after"][str(log)]["pitch"] == pytest.approx(after, abs=0.5)
