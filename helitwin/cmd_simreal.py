@@ -315,7 +315,10 @@ def register(sub: argparse._SubParsersAction, rig_flag: RigFlag) -> None:
     p.add_argument("--objective", choices=("staged", "free", "chunks"), default="staged",
                    help="what the fit minimises: chunks then the free run (default), the free "
                    "run of each whole log, or chunks each from its fitted state")  # fmt: skip
-    p.add_argument("--allow-unidentified", action="store_true",
-                   help="exit 0 even when a parameter was not identified (it keeps its value)")
+    p.add_argument(
+        "--allow-unidentified",
+        action="store_true",
+        help="exit 0 even when a parameter was not identified (it keeps its value)",
+    )
     rig_flag(p)
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -2,6 +2,7 @@
 
 import argparse
 import json
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -119,7 +120,7 @@ def test_numpy_warnings_of_the_fit_are_one_line(tmp_path, capsys, monkeypatch):
     from helitwin.cli import main
 
     class Result:
-        unidentified: dict = {}
+        unidentified: ClassVar[dict] = {}
         worse = False
 
         def as_dict(self):

@@ -63,16 +63,20 @@ def plot_voltages(log: Log, out: str | Path, limits: tuple[float, float] | None 
 
 
 def plot_overview(log: Log, out: str | Path, title: str = "") -> Path:
-    """Pitch, yaw and voltages stacked on one time axis."""
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True, constrained_layout=True)
-    _axis(axes[0], log, "pitch", "pitch")
-    _axis(axes[1], log, "yaw", "yaw")
-    axes[2].plot(log.t, log["v_pitch"], label="pitch motor", lw=1.0)
-    axes[2].plot(log.t, log["v_yaw"], label="yaw motor", lw=1.0)
-    axes[2].set_ylabel("voltage (V)")
-    axes[2].set_xlabel("time (s)")
-    axes[2].grid(True, alpha=0.3)
-    axes[2].legend(loc="best", fontsize=8)
+    """Pitch, yaw and voltages stacked on one time axis; a locked axis is left out."""
+    shown = [a for a in ("pitch", "yaw") if a != log.locked_axis]
+    fig, axes = plt.subplots(
+        len(shown) + 1, 1, figsize=(8, 2.7 * (len(shown) + 1)), sharex=True,
+        constrained_layout=True,
+    )  # fmt: skip
+    for ax, axis in zip(axes, shown, strict=False):
+        _axis(ax, log, axis, axis)
+    for axis in shown:
+        axes[-1].plot(log.t, log[f"v_{axis}"], label=f"{axis} motor", lw=1.0)
+    axes[-1].set_ylabel("voltage (V)")
+    axes[-1].set_xlabel("time (s)")
+    axes[-1].grid(True, alpha=0.3)
+    axes[-1].legend(loc="best", fontsize=8)
     if title:
         fig.suptitle(title)
     fig.savefig(out, dpi=110)

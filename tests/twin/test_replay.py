@@ -4,11 +4,15 @@ import math
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from twin.errors import UserError
 from twin.logs import read_log
+from twin.plots import plot_overview
 from twin.replay import read_replay_input, replay
+from twin.rig import load_rig
 from twin.sim import Twin
+from twin.synthetic import identification_input
 
 
 def write_input(path, t, vp, vy, pitch=None):
@@ -91,3 +95,17 @@ def test_bad_replay_input(tmp_path, rig, text, message):
 def test_missing_input_file(tmp_path):
     with pytest.raises(UserError, match="file not found"):
         read_replay_input(tmp_path / "none.csv")
+
+
+def test_a_locked_axis_replays_without_its_panels(tmp_path):
+    """A locked-yaw rig's replay: yaw stays 0, and the overview has no yaw panel."""
+    pngs = {}
+    for locked in ("none", "yaw"):
+        rig = load_rig(locked_axis=locked)
+        out = replay(identification_input(rig, 1.0), tmp_path / f"{locked}.csv", rig).out
+        log = read_log(out)
+        pngs[locked] = plot_overview(log, tmp_path / f"{locked}.png")
+    assert np.all(log["yaw"] == 0.0) and np.ptp(log["pitch"]) > 0
+    with Image.open(pngs["none"]) as full, Image.open(pngs["yaw"]) as pitch_only:
+        # one panel each for pitch, yaw, voltages; pitch-only: pitch and its voltage
+        assert pitch_only.height == pytest.approx(full.height * 2 / 3, rel=0.05)

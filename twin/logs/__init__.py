@@ -16,13 +16,14 @@ One module per idea, their public names re-exported here:
 - :mod:`~twin.logs.sink`: the process that formats a writer's blocks on the other core.
 """
 
-from twin.logs.columns import BASE_COLUMNS, SIM_COLUMNS
+from twin.logs.columns import BASE_COLUMNS, LOCKED_CHANNELS, SIM_COLUMNS
 from twin.logs.reader import Log, read_log
 from twin.logs.sidecar import jsonable, sidecar_path, software_versions
 from twin.logs.writer import LogWriter, PackedRows, RowBuffer
 
 __all__ = [
     "BASE_COLUMNS",
+    "LOCKED_CHANNELS",
     "SIM_COLUMNS",
     "Log",
     "LogWriter",

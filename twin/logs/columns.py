@@ -7,7 +7,7 @@ extras; a simulation log also carries the true state (:data:`SIM_COLUMNS`).
 
 from __future__ import annotations
 
-__all__ = ["BASE_COLUMNS", "NAN_ALLOWED", "SIM_COLUMNS"]
+__all__ = ["BASE_COLUMNS", "LOCKED_CHANNELS", "NAN_ALLOWED", "SIM_COLUMNS"]
 
 BASE_COLUMNS = ("t", "pitch", "yaw", "pitch_ref", "yaw_ref", "v_pitch", "v_yaw")
 """Every log's first columns: s, rad, rad, rad, rad, V, V."""
@@ -17,3 +17,11 @@ SIM_COLUMNS = ("pitch_true", "yaw_true", "pitch_rate_true", "yaw_rate_true")
 
 NAN_ALLOWED = {"pitch_ref", "yaw_ref"}
 """Columns that may hold NaN: an open-loop run has no references."""
+
+LOCKED_CHANNELS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "yaw": ("yaw", "v_yaw"),
+    "pitch": ("pitch", "v_pitch"),
+}
+"""The channels a rig with a locked axis (``rig.locked_axis``) does not have: that axis's
+angle and its motor's voltage (zeros in its logs)."""

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from twin.errors import UserError
-from twin.logs.columns import BASE_COLUMNS, NAN_ALLOWED
+from twin.logs.columns import BASE_COLUMNS, LOCKED_CHANNELS, NAN_ALLOWED
 from twin.logs.sidecar import read_sidecar
 
 __all__ = ["Log", "read_log"]
@@ -43,6 +43,17 @@ class Log:
     def t(self) -> np.ndarray:
         """Sample times (s)."""
         return self.columns["t"]
+
+    @property
+    def locked_axis(self) -> str:
+        """The axis the log's rig held fixed (sidecar ``rig.params.locked_axis``), or "none".
+
+        Its channels (:data:`twin.logs.columns.LOCKED_CHANNELS`) are zeros, not data.
+        """
+        rig = self.metadata.get("rig")
+        params = rig.get("params") if isinstance(rig, dict) else None
+        axis = params.get("locked_axis") if isinstance(params, dict) else None
+        return axis if axis in LOCKED_CHANNELS else "none"
 
 
 def read_log(

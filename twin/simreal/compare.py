@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from twin.errors import UserError
-from twin.logs import Log, jsonable, read_log
+from twin.logs import LOCKED_CHANNELS, Log, jsonable, read_log
 from twin.metrics import axis_metrics
 from twin.simreal.measures import MAX_LAG_S, LagEstimate, estimate_lag, fit_percent
 
@@ -47,23 +47,15 @@ __all__ = [
     "ChannelGap",
     "Check",
     "Comparison",
-    "LOCKED_CHANNELS",
     "check_thresholds",
     "compare_logs",
     "compared_channels",
-    "locked_axis_of",
     "load_thresholds",
 ]
 
 CHANNELS = ("pitch", "yaw", "v_pitch", "v_yaw")
 ANGLE_CHANNELS = ("pitch", "yaw")
 UNITS = {"pitch": "rad", "yaw": "rad", "v_pitch": "V", "v_yaw": "V"}
-# The channels a locked axis does not have (rig.locked_axis: the axis held fixed).
-LOCKED_CHANNELS: dict[str, tuple[str, ...]] = {
-    "none": (),
-    "yaw": ("yaw", "v_yaw"),
-    "pitch": ("pitch", "v_pitch"),
-}
 
 # Limits a comparison must meet. Angles in degrees, voltages in volts, lag in seconds.
 # Chosen for the Quanser rig against its twin: a fitted twin meets them with a margin, the
@@ -189,17 +181,9 @@ class Comparison:
         )
 
 
-def locked_axis_of(log: Log) -> str:
-    """The axis a log's rig held fixed (its sidecar's ``rig.params.locked_axis``), or "none"."""
-    rig = log.metadata.get("rig")
-    params = rig.get("params") if isinstance(rig, dict) else None
-    axis = params.get("locked_axis") if isinstance(params, dict) else None
-    return axis if axis in LOCKED_CHANNELS else "none"
-
-
 def compared_channels(*logs: Log) -> tuple[str, ...]:
     """The channels of :data:`CHANNELS` that none of the logs' rigs has locked."""
-    skip = {c for log in logs for c in LOCKED_CHANNELS[locked_axis_of(log)]}
+    skip = {c for log in logs for c in LOCKED_CHANNELS[log.locked_axis]}
     return tuple(c for c in CHANNELS if c not in skip)
 
 

@@ -42,7 +42,7 @@ from scipy import io as sio
 
 from twin.calibration import EncoderCalibration
 from twin.errors import UserError
-from twin.logs import BASE_COLUMNS, Log, LogWriter, read_log
+from twin.logs import BASE_COLUMNS, LOCKED_CHANNELS, Log, LogWriter, read_log
 from twin.rig import Rig
 
 __all__ = [
@@ -60,8 +60,7 @@ ANGLES = ("pitch", "yaw", "pitch_ref", "yaw_ref")
 VOLTS = ("v_pitch", "v_yaw")
 UNITS = ("deg", "rad", "counts", "V")
 REQUIRED = ("pitch", "yaw", "v_pitch", "v_yaw")
-# The channels an axis's lock makes zero (its angle and its motor's voltage).
-_AXIS_CHANNELS = {"pitch": ("pitch", "v_pitch"), "yaw": ("yaw", "v_yaw")}
+
 # The 11-bit id is node_id << 5 | command_id (drivers/helitwin.dbc, ODrive CAN Simple).
 CAN_NODE_SHIFT = 5
 
@@ -150,7 +149,7 @@ def parse_channel_map(
 
 def _check_required(channels: Mapping[str, ChannelSource], where: str, locked: str) -> None:
     """Refuse a map without a free axis's angle or voltage, saying why they are needed."""
-    optional = _AXIS_CHANNELS.get(locked, ())
+    optional = LOCKED_CHANNELS.get(locked, ())
     missing = [c for c in REQUIRED if c not in channels and c not in optional]
     if not missing:
         return
@@ -166,7 +165,7 @@ def _check_required(channels: Mapping[str, ChannelSource], where: str, locked: s
 
 def zero_channels(channels: Mapping[str, ChannelSource], locked_axis: str) -> list[str]:
     """The base channels a map leaves out because the rig locks their axis (zeros)."""
-    return [c for c in _AXIS_CHANNELS.get(locked_axis, ()) if c not in channels]
+    return [c for c in LOCKED_CHANNELS.get(locked_axis, ()) if c not in channels]
 
 
 def _arrays_in(path: Path) -> dict[str, np.ndarray]:
@@ -241,8 +240,7 @@ def read_mat_log(
     Raises
     ------
     UserError
-        A file that is not a MAT file, a named array that is not there, a row beyond the
-        array, times that do not increase, or a free axis's channel missing from the map.
+        A bad file, array or row, times that do not increase, or a free axis unmapped.
     """
     _check_required(channels, "channel map", rig.params.locked_axis)
     arrays = _arrays_of_files(paths)

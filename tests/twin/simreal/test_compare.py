@@ -8,6 +8,7 @@ from twin.logs import BASE_COLUMNS, LogWriter
 from twin.replay import replay
 from twin.rig import load_rig
 from twin.simreal.compare import DEFAULT_THRESHOLDS, compare_logs, load_thresholds
+from twin.simreal.report import write_report
 from twin.synthetic import identification_input, perturbed_rig
 
 
@@ -78,8 +79,6 @@ def test_clock_offset_is_a_pure_lag(tmp_path):
 
 def test_a_locked_axis_is_not_compared(tmp_path):
     """A locked-yaw rig's logs: no yaw or v_yaw channel, check or plot (not a nan check)."""
-    from twin.simreal.report import write_report
-
     rig = load_rig(locked_axis="yaw")
     inp = identification_input(rig, 3.0)
     real = replay(inp, tmp_path / "real.csv", perturbed_rig(rig, {"B_p": 1.2})).out

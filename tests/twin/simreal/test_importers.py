@@ -12,6 +12,7 @@ from drivers.messages import Command, Telemetry
 from twin.calibration import counts_to_angle
 from twin.errors import UserError
 from twin.logs import read_log
+from twin.rig import load_rig
 from twin.simreal.importers import (
     export_mat,
     parse_channel_map,
@@ -20,7 +21,6 @@ from twin.simreal.importers import (
     write_imported,
     zero_channels,
 )
-from twin.rig import load_rig
 
 DBC = "drivers/helitwin.dbc"
 MAP = "pitch=1:deg,yaw=2:deg,v_pitch=3,v_yaw=4"

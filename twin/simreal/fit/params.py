@@ -48,6 +48,10 @@ def _scaled(lo: float, hi: float) -> _Bounds:
     return lambda v, p: (v * lo, v * hi)
 
 
+def _around(share: float, pad: float) -> _Bounds:
+    return lambda v, p: (v - share * abs(v) - pad, v + share * abs(v) + pad)
+
+
 def _up_to(factor: float, floor: float) -> _Bounds:
     return lambda v, p: (0.0, factor * v + floor)
 
@@ -55,6 +59,12 @@ def _up_to(factor: float, floor: float) -> _Bounds:
 def _gravity(p: RigParams) -> float:
     """The largest gravity torque about the pitch axis (N m), a scale for friction."""
     return p.m_heli * p.g * max(abs(p.l_cm) + abs(p.h_cm), 0.01)
+
+
+def _torque(share: float) -> _Bounds:
+    """From 0 to 4 times the start or ``share`` of the gravity torque, whichever is more: a
+    parameter that starts from off (friction, a spring) may lie far from its start."""
+    return lambda v, p: (0.0, max(4.0 * v, share * _gravity(p)))
 
 
 _LAG: Fittable = Fittable(
@@ -68,15 +78,14 @@ FITTABLE: dict[str, Fittable] = {
     "J_eq_p": Fittable(lambda v, p: (v / 3.0, min(3.0 * v, 0.95 * p.J_eq_y)), None, _RELEASE),
     "J_eq_y": Fittable(lambda v, p: (max(v / 3.0, 1.05 * p.J_eq_p), 3.0 * v), None, _RELEASE),
     "m_heli": Fittable(_scaled(0.5, 2.0), None, _RELEASE),
-    "l_cm": Fittable(lambda v, p: (v - 0.5 * abs(v) - 0.01, v + 0.5 * abs(v) + 0.01), None,
-                     _RELEASE),  # fmt: skip
-    "h_cm": Fittable(lambda v, p: (v - 0.05, v + 0.05), None, _RELEASE),
+    "l_cm": Fittable(_around(0.5, 0.01), None, _RELEASE),
+    "h_cm": Fittable(_around(0.0, 0.05), None, _RELEASE),
     "B_p": Fittable(_up_to(3.0, 0.01), None, _RELEASE),
     "B_y": Fittable(_up_to(3.0, 0.01), None, "a yaw chirp or PRBS"),
-    "F_p": Fittable(_up_to(4.0, 0.0), lambda p: 0.005 * _gravity(p), _RELEASE),
-    "F_y": Fittable(_up_to(4.0, 0.0), lambda p: 0.002 * _gravity(p), "a slow yaw chirp"),
-    "K_sp": Fittable(_up_to(4.0, 0.0), lambda p: 0.01 * _gravity(p), _SPRING),
-    "K_sy": Fittable(_up_to(4.0, 0.0), lambda p: 0.01, _SPRING),
+    "F_p": Fittable(_torque(0.2), lambda p: 0.005 * _gravity(p), _RELEASE),
+    "F_y": Fittable(_torque(0.1), lambda p: 0.002 * _gravity(p), "a slow yaw chirp"),
+    "K_sp": Fittable(_torque(0.5), lambda p: 0.01 * _gravity(p), _SPRING),
+    "K_sy": Fittable(_torque(0.5), lambda p: 0.01, _SPRING),
     "pitch_spring_ref": Fittable(lambda v, p: (v - 1.0, v + 1.0), None, _SPRING),
     "yaw_spring_ref": Fittable(lambda v, p: (v - 3.2, v + 3.2), None, _SPRING),
     "K_pp": Fittable(_scaled(1 / 3, 3.0)),

@@ -216,9 +216,7 @@ def _solve(
     return _Run(seqs, fn, preds0, preds1, continuous, opt_params, report_params, intervals)
 
 
-def identifiability(
-    fitted: Mapping[str, float], interval95: Mapping[str, float]
-) -> dict[str, str]:
+def identifiability(fitted: Mapping[str, float], interval95: Mapping[str, float]) -> dict[str, str]:
     """The parameters a fit could not identify, each with why and what would excite it.
 
     A parameter is not identified when its 95 % half-width is not finite (a singular
@@ -301,10 +299,9 @@ def _chunk_fit_percent(
     them, so that the figure is the same whichever objective the fit minimised.
     """
     prob = Problem(series, rig, names, chunk_s)
-    params = _start_params(prob, rig)
+    params = sysid.ParameterDict()
     for n, v in values.items():
-        lo, hi = (float(b[0]) for b in params[n].get_bounds())
-        params[n].value = np.array([min(max(v, lo), hi)])
+        params.add(sysid.Parameter(n, nominal=v, min_value=v - 1.0, max_value=v + 1.0))
     with quiet_sysid():
         fn = residual_fn(prob, model_sequences(prob, prob.rig({}).model))
         refine_states(prob, prob.values_of(params))
@@ -312,6 +309,48 @@ def _chunk_fit_percent(
     return prob.chunk_fit_percent(preds)
 
 
+def _written_rig(
+    prob: Problem, rig: Rig, fitted: Mapping[str, float], unidentified: Mapping[str, str]
+) -> tuple[dict[str, float], Rig]:
+    """What the config gets (an unidentified parameter keeps ``rig``'s value) and its rig."""
+    own = {n: _own(rig, n) for n in unidentified}
+    written = {
+        n: max(own[n].values()) if n in own else _written(n, v, rig.params)
+        for n, v in fitted.items()
+    }
+    return written, _fitted_rig(prob, {n: v for n, v in written.items() if n not in own}, own)
+
+
+def _optimise(
+    series: list[Series],
+    rig: Rig,
+    names: list[str],
+    chunk_s: float,
+    objective: str,
+    max_iters: int,
+    rounds: int,
+) -> tuple[Problem, sysid.ParameterDict, dict[str, float], _Run]:
+    """The objective's optimisation: its problem, start parameters, initial values and run.
+
+    ``"staged"`` fits the chunks first and then the free run from their result (a short
+    polish: the parameters are near, and a free-run rollout costs as much as all chunks).
+    """
+    whole = max(float(s.t[-1] - s.t[0]) for s in series) + 1.0  # one chunk per log
+    prob = Problem(series, rig, names, chunk_s if objective in ("chunks", "staged") else whole)
+    params = _start_params(prob, rig)
+    initial = {n: float(params[n].value[0]) for n in names}
+    run = _solve(prob, params, initial, max_iters, rounds)
+    if objective == "staged":
+        evaluations = prob.evaluations
+        near = _fitted_rig(prob, _clean_values(prob, prob.values_of(run.opt_params)))
+        prob = Problem(series, near, names, whole)
+        params = _start_params(prob, near)
+        run = _solve(prob, params, prob.values_of(params), FREE_POLISH_ITERS, 2)
+        prob.evaluations += evaluations
+    return prob, params, initial, run
+
+
+# long: half of it is the numpydoc docstring; the steps are in _optimise and _written_rig
 def fit_rig(
     logs: Sequence[Log | str | Path],
     names: Sequence[str],
@@ -345,15 +384,15 @@ def fit_rig(
         until a round changes no parameter by more than :data:`CONVERGED_REL`. A fitted
         input delay then gets one more fit on whole physics steps.
     objective
-        ``"free"`` (each log's free run from its fitted initial state, the default) or
-        ``"chunks"`` (:data:`OBJECTIVES`).
+        ``"staged"`` (the default: chunks, then each log's free run from their result),
+        ``"free"`` (only the free run, from the start) or ``"chunks"`` (:data:`OBJECTIVES`).
 
     Returns
     -------
     FitResult
         Initial and fitted values, 95 % confidence half-widths, the fitted rig, the fit
         percent of the chunked prediction and of the free run before and after, and the
-        parameters that were not identified (written with their initial values).
+        parameters that were not identified (written with the rig's own values).
 
     Notes
     -----
@@ -375,30 +414,13 @@ def fit_rig(
     if objective not in OBJECTIVES:
         raise UserError(f"fit: objective {objective!r}; expected one of {', '.join(OBJECTIVES)}")
     series = [uniform_series(lg, rig.params) for lg in read]
-    whole = max(float(lg.t[-1] - lg.t[0]) for lg in read) + 1.0  # one chunk per log
-    first_s = chunk_s if objective in ("chunks", "staged") else whole
-    prob = Problem(series, rig, names, first_s)
-    params = _start_params(prob, rig)
-    initial = {n: float(params[n].value[0]) for n in names}
-    run = _solve(prob, params, initial, max_iters, rounds)
-    evaluations = prob.evaluations
-    if objective == "staged":  # the chunks bring the parameters near, the free run finishes
-        near = _fitted_rig(prob, _clean_values(prob, prob.values_of(run.opt_params)))
-        prob = Problem(series, near, names, whole)
-        params = _start_params(prob, near)
-        # Near already: a short polish (the free run costs as much per rollout as all chunks).
-        run = _solve(prob, params, prob.values_of(params), FREE_POLISH_ITERS, 2)
-        prob.evaluations += evaluations
+    prob, params, initial, run = _optimise(series, rig, names, chunk_s, objective,
+                                           max_iters, rounds)  # fmt: skip
     continuous = run.continuous
     fitted = prob.values_of(run.opt_params)
     interval95 = {n: float(w) for n, w in zip(names, run.intervals, strict=True)}
     unidentified = identifiability(fitted, interval95)
-    own = {n: _own(rig, n) for n in unidentified}
-    written = {
-        n: max(own[n].values()) if n in own else _written(n, v, rig.params)
-        for n, v in fitted.items()
-    }
-    fitted_rig = _fitted_rig(prob, {n: v for n, v in written.items() if n not in own}, own)
+    written, fitted_rig = _written_rig(prob, rig, fitted, unidentified)
     chunked_before = _chunk_fit_percent(series, rig, names, chunk_s, initial)
     chunked_after = _chunk_fit_percent(series, rig, names, chunk_s, written)
     return FitResult(
