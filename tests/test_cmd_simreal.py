@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import tomllib
 from typing import ClassVar
 
 import numpy as np
@@ -9,10 +10,12 @@ import pytest
 from PIL import Image
 from scipy import io as sio
 
+import twin.simreal.fit as fit
 from helitwin import cli
 from helitwin.cmd_simreal import parse_param_names, register
 from twin.errors import UserError
-from twin.synthetic import synthetic_log
+from twin.rig import load_rig
+from twin.synthetic import perturbed_rig, synthetic_log
 
 
 def _main(argv):
@@ -140,3 +143,47 @@ def test_numpy_warnings_of_the_fit_are_one_line(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("helitwin: warning: fit: numerical trouble"), err
     assert "sqrt" in err[0] and "divide by zero" in err[0]
+
+
+@pytest.fixture(scope="module")
+def pitch_only_log(tmp_path_factory):
+    """A locked-yaw rig's log (4 s of the identification input, no noise)."""
+    nominal = load_rig(locked_axis="yaw")
+    truth = perturbed_rig(nominal, {"B_p": 1.2}, input_delay=0.0)
+    path = tmp_path_factory.mktemp("p") / "p.csv"
+    return synthetic_log(path, truth=truth, nominal=nominal, duration=4.0, encoder_noise=0.0)
+
+
+def test_fit_refuses_to_write_what_the_log_does_not_excite(pitch_only_log, tmp_path, capsys):
+    """B_y (yaw damping) on a log of a rig whose yaw is locked: not identified, kept at its
+    value, exit 1; with --allow-unidentified, exit 0. B_p is fitted all the same."""
+    out = tmp_path / "f.toml"
+    argv = ["fit", str(pitch_only_log), "--params", "B_p,B_y", "--out", str(out),
+            "--locked-axis", "yaw", "--objective", "chunks", "--max-iters", "10"]  # fmt: skip
+    assert _main(argv) == 1
+    captured = capsys.readouterr()
+    lines = [ln for ln in captured.err.splitlines() if "B_y" in ln]
+    assert len(lines) == 1 and "not identified: this log does not excite B_y" in lines[0]
+    assert "RuntimeWarning" not in captured.err
+    fitted = tomllib.loads(out.read_text())
+    assert fitted["body"]["B_y"] == pytest.approx(load_rig().params.B_y)  # the rig's own
+    assert fitted["body"]["B_p"] == pytest.approx(0.8 * 1.2, rel=0.02)
+    assert "fit percent pitch (free run, p.csv)" in captured.out
+    assert "yaw" not in captured.out.split("fit percent", 1)[1]  # the locked axis: no figures
+    assert _main([*argv, "--allow-unidentified"]) == 0
+
+
+def test_a_worse_free_run_warns_and_fails(tmp_path, capsys, monkeypatch):
+    class Result:
+        unidentified: ClassVar[dict] = {}
+        worse = True
+
+        def as_dict(self):
+            return {"worse": True}
+
+    monkeypatch.setattr(fit, "fit_rig", lambda *a, **k: Result())
+    monkeypatch.setattr(fit, "write_fit_outputs", lambda *a: {"config": tmp_path / "f.toml"})
+    argv = ["fit", "log.csv", "--params", "B_p", "--out", str(tmp_path / "f.toml"), "--json"]
+    assert _main(argv) == 1
+    err = capsys.readouterr().err
+    assert "helitwin: WARNING: fit: the fitted rig's free-run fit is worse" in err
