@@ -77,6 +77,8 @@ def bench_fit(duration: float = 30.0, repeats: int = 1) -> dict[str, Any]:
         "input_delay_continuous_s": result.continuous.get("input_delay"),
         "fit_percent_before": result.fit_percent_before,
         "fit_percent_after": result.fit_percent_after,
+        "free_run_fit_percent_after": next(iter(result.free_run_after.values())),
+        "objective": result.objective,
         "repeats": repeats,
     }
 
