@@ -15,6 +15,7 @@ from helitwin import cli
 from helitwin.cmd_simreal import parse_param_names, register
 from twin.errors import UserError
 from twin.rig import load_rig
+from twin.simreal.fit.solve import DEFAULT_OBJECTIVE
 from twin.synthetic import perturbed_rig, synthetic_log
 
 
@@ -187,3 +188,12 @@ def test_a_worse_free_run_warns_and_fails(tmp_path, capsys, monkeypatch):
     assert _main(argv) == 1
     err = capsys.readouterr().err
     assert "helitwin: WARNING: fit: the fitted rig's free-run fit is worse" in err
+
+
+def test_the_objective_flag_offers_what_the_fit_takes():
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    if "fit" not in sub.choices:
+        register(sub, lambda p: p.add_argument("--rig", metavar="CONFIG"))
+    flag = next(a for a in sub.choices["fit"]._actions if a.dest == "objective")
+    assert set(flag.choices) == set(fit.OBJECTIVES) and flag.default == DEFAULT_OBJECTIVE

@@ -282,6 +282,9 @@ def _apply(spec: mujoco.MjSpec, p: Mapping[str, Any]) -> None:
             act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
             act.dynprm[0] = lag
             act.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
+            # The force uses the activation after this step (MuJoCo actearly): without it the
+            # thrust lags the filter by a physics step, a lag ~1 ms longer than motor_lag.
+            act.actearly = True
         else:
             act.dyntype = mujoco.mjtDyn.mjDYN_NONE
         if p["input_delay"] > 0:

@@ -43,33 +43,47 @@ What ``mujoco.sysid`` cannot express directly, and how it is handled:
   fitted on the grid of physics steps (the nearer step, or both neighbours when the estimate
   is near their middle, the other parameters re-fitted for each) and the config holds the
   fitted value. The continuous estimate is kept in :attr:`FitResult.continuous`.
-- **Motor lag.** The first-order filter state at a chunk's start is computed from the
-  (shifted) voltages before the chunk with the candidate time constant, in the same custom
-  rollout; with ``motor_lag`` fitted its lower bound is 0.1 ms so that the model keeps its
-  filter state (MuJoCo removes it at 0).
+- **Motor lag.** Each motor's first-order filter state at a chunk's start is computed from
+  the (shifted) voltages before the chunk with the candidate time constants, in the same
+  custom rollout; a fitted lag (``motor_lag_p``, ``motor_lag_y``, or ``motor_lag`` for both)
+  has a lower bound of 0.1 ms so that the model keeps its filter state (MuJoCo removes it
+  at 0), and starts from 30 ms when the rig has none.
+
+**Judged by the free run.** Whatever the objective (``staged``, the default: the chunks, then
+each whole log's free run from their result; ``free``; ``chunks``), the fit reports the
+free-run fit percent of the starting and the written rig
+(:func:`twin.simreal.fit.freerun.free_run_fit`), and a parameter whose 95 % interval is
+infinite or wider than its value keeps the rig's value (:func:`twin.simreal.fit.solve.
+identifiability`).
 
 Parameters that can be fitted: :data:`FITTABLE`. Their product with one another is not
 always identifiable from one log (all torques and inertias scaled together give the same
+response): such a parameter comes back "not identified" rather than written.
 
 The modules, in the order a fit uses them: ``params`` (what may be fitted, within which
 bounds), ``chunks`` (a log on the control-period grid, cut into chunks; the delay shift),
-``problem`` (the chunks and the candidate's rig and inputs), ``residual`` (the residual as
+``problem`` (the chunks and the candidate's rig and inputs), ``freerun`` (the free-run fit
+percent that judges a fit), ``residual`` (the residual as
 ``mujoco.sysid`` calls it, one batched rollout per candidate), ``states`` (the chunks' states
 and the projection basis), ``stages`` (an optimiser run, convergence, the delay on the grid),
 ``solve`` (:func:`fit_rig`) and ``outputs`` (:func:`write_fit_outputs`).
 """
 
 from twin.simreal.fit.chunks import Chunk, make_chunks, shift_voltages
+from twin.simreal.fit.freerun import free_run_fit
 from twin.simreal.fit.outputs import write_fit_outputs
-from twin.simreal.fit.params import FITTABLE, check_param_names
-from twin.simreal.fit.solve import FitResult, fit_rig
+from twin.simreal.fit.params import FITTABLE, Fittable, check_param_names
+from twin.simreal.fit.solve import OBJECTIVES, FitResult, fit_rig
 
 __all__ = [
     "FITTABLE",
+    "OBJECTIVES",
     "Chunk",
     "FitResult",
+    "Fittable",
     "check_param_names",
     "fit_rig",
+    "free_run_fit",
     "make_chunks",
     "shift_voltages",
     "write_fit_outputs",
