@@ -7,10 +7,11 @@ round with the chunks' states held, projected rounds until they converge, the de
 physics steps, and the confidence intervals.
 
 The objective (:data:`OBJECTIVES`) is the chunked prediction (``"chunks"``: every chunk from
-its own fitted state) or the free run (``"free"``: one chunk per log, the whole log from its
-fitted initial state). Either way the fit is judged by the free run
+its own fitted state), the free run (``"free"``: one chunk per log, the whole log from its
+fitted initial state), or both in turn (``"staged"``, the default: the chunks bring the
+parameters near, the free run finishes). Whichever, the fit is judged by the free run
 (:func:`twin.simreal.fit.freerun.free_run_fit`) before and after; a parameter whose 95 %
-interval is infinite or wider than its value is not identified and keeps its initial value
+interval is infinite or wider than its value is not identified and keeps the rig's own value
 (:attr:`FitResult.unidentified` says which experiment would excite it).
 """
 
@@ -64,7 +65,7 @@ class FitResult:
     #: Free-run fit percent per log (its path) and angle, of the start and written rigs.
     free_run_before: dict[str, dict[str, float]]
     free_run_after: dict[str, dict[str, float]]
-    #: Parameters not identified (kept at their initial value), with what would excite them.
+    #: Parameters not identified (the rig's own value kept), with what would excite them.
     unidentified: dict[str, str]
     objective: str
     chunks: int
