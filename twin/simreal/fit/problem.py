@@ -180,7 +180,9 @@ class Problem:
                 continue  # no filter, no state
             back = min(ch.k0, math.ceil(10 * lag / self.dt) + 1)
             if back == 0:
-                act.append(float(u[0, c]))
+                # The log's start: 0 V before it, as the twin's replay starts (the free run
+                # that judges the fit), so the rotor spins up from rest.
+                act.append(0.0)
                 continue
             hist = shift_voltages(volts, ch.k0 - back, back, steps, self.substeps)
             # MuJoCo's exact filter per physics step: a[j+1] = a[j] + alpha (u[j] - a[j]),
