@@ -79,12 +79,17 @@ class FitResult:
 
     @property
     def worse(self) -> bool:
-        """Whether the written rig's free run fits any log's angle worse than the start's."""
-        return any(
-            not (after >= self.free_run_before[log][axis] - 1e-9)
-            for log, angles in self.free_run_after.items()
-            for axis, after in angles.items()
-        )
+        """Whether the written rig's free run fits any log's angle worse than the start's.
+
+        An angle the log holds constant (no fit percent before) does not count; a fit
+        percent that became ``nan`` does.
+        """
+        for log, angles in self.free_run_after.items():
+            for axis, after in angles.items():
+                before = self.free_run_before[log][axis]
+                if math.isfinite(before) and not after >= before - 1e-9:
+                    return True
+        return False
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary (``fit.json``)."""

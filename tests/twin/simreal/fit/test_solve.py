@@ -1,10 +1,12 @@
 """System identification: fits on synthetic logs recover the parameters they were made with."""
 
+import math
+
 import pytest
 
 from twin.rig import load_rig
 from twin.simreal.fit.outputs import write_fit_outputs
-from twin.simreal.fit.solve import fit_rig
+from twin.simreal.fit.solve import FitResult, fit_rig
 from twin.synthetic import perturbed_rig, synthetic_log
 
 
@@ -40,3 +42,15 @@ def test_acceptance_six_parameters(tmp_path):
     for n in names:
         assert getattr(fitted.params, n) == pytest.approx(result.fitted[n]), n
     assert "Parameters" in paths["sysid_report"].read_text()
+
+
+def test_worse_means_any_logs_angle_lost_free_run_fit():
+    """A constant angle (nan before) does not count; any other drop does, per log."""
+    result = object.__new__(FitResult)
+    result.free_run_before = {"a": {"pitch": 80.0, "yaw": math.nan}, "b": {"pitch": 60.0}}
+    result.free_run_after = {"a": {"pitch": 85.0, "yaw": 10.0}, "b": {"pitch": 61.0}}
+    assert not result.worse
+    result.free_run_after["b"]["pitch"] = 59.0
+    assert result.worse
+    result.free_run_after["b"]["pitch"] = math.nan
+    assert result.worse
