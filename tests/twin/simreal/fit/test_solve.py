@@ -54,3 +54,21 @@ def test_worse_means_any_logs_angle_lost_free_run_fit():
     assert result.worse
     result.free_run_after["b"]["pitch"] = math.nan
     assert result.worse
+
+
+def test_several_logs_of_different_lengths_fit_one_rig(tmp_path):
+    """Two pitch-only logs (4 s and 6.5 s, other inputs): one rig, each log's free run judged
+    over its whole length."""
+    nominal = load_rig(locked_axis="yaw")
+    truth = perturbed_rig(nominal, {"B_p": 1.25, "K_pp": 1.1}, input_delay=0.0)
+    logs = [
+        synthetic_log(tmp_path / f"{i}.csv", truth=truth, nominal=nominal, duration=d, seed=i)
+        for i, d in enumerate((4.0, 6.5))
+    ]
+    result = fit_rig(logs, ["B_p", "K_pp"], nominal, max_iters=20, rounds=2)
+    assert result.objective == "staged" and result.chunks == 2  # one 4 s piece per log
+    assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
+    assert result.fitted["K_pp"] == pytest.approx(truth.params.K_pp, rel=0.02)
+    assert set(result.free_run_after) == {str(p) for p in logs}
+    for p in logs:
+        assert result.free_run_after[str(p)]["pitch"] > 97 > result.free_run_before[str(p)]["pitch"]
