@@ -312,9 +312,11 @@ def register(sub: argparse._SubParsersAction, rig_flag: RigFlag) -> None:
     p.add_argument("--chunk", type=positive_float, default=3.0, help="chunk length, s")
     p.add_argument("--max-iters", type=int, default=50, help="optimiser iterations per round")
     p.add_argument("--locked-axis", choices=("none", "pitch", "yaw"), help="override the rig's")
-    p.add_argument("--objective", choices=("staged", "free", "chunks"), default="staged",
+    p.add_argument("--objective", choices=("staged", "free", "chunks", "shooting"),
+                   default="staged",
                    help="what the fit minimises: chunks then the free run (default), the free "
-                   "run of each whole log, or chunks each from its fitted state")  # fmt: skip
+                   "run of each whole log, chunks each from its fitted state, or chunks with "
+                   "continuity between them (multiple shooting)")  # fmt: skip
     p.add_argument(
         "--allow-unidentified",
         action="store_true",

@@ -95,6 +95,10 @@ class Problem:
         self.qpos_cols = [1 + int(model.jnt_qposadr[model.joint(j).id]) for j in self.joints]
         self.bases: np.ndarray | None = None  # (chunks, residuals per chunk, 2 joints)
         self.evaluations = 0
+        # Multiple shooting (twin.simreal.fit.shooting): the chunks' states are parameters,
+        # and the last rollout's continuity residuals, one array per candidate.
+        self.shooting = False
+        self.continuity: list[np.ndarray] = []
 
     def _scales(self) -> np.ndarray:
         """Spread of each angle about its chunk means, over all chunks (rad)."""

@@ -23,6 +23,7 @@ from mujoco import sysid
 
 from twin.simreal.fit.chunks import Chunk
 from twin.simreal.fit.problem import Problem, threads
+from twin.simreal.fit.shooting import continuity, shot_chunk
 
 __all__ = [
     "custom_rollout",
@@ -94,14 +95,16 @@ def custom_rollout(
     for j, pd in enumerate(param_dicts):
         delay, lag = prob.delay_lag(prob.values_of(pd))
         model = models[j * nc]
-        for ch in prob.chunks:
+        for c, ch in enumerate(prob.chunks):
             u, act = prob.controls(ch, delay, lag)
-            states.append(prob.initial_state(model, ch, act))
+            states.append(prob.initial_state(model, shot_chunk(prob, pd, c, ch), act))
             ctrls.append(u)
     control = np.stack(ctrls)
     init = np.stack(states)
     prob.evaluations += len(param_dicts)
     state, sensordata = mj_rollout.rollout(list(models), list(datas), init, control)
+    if prob.shooting:
+        prob.continuity = continuity(prob, state, param_dicts)
     times = np.tile(np.arange(control.shape[1]) * prob.ts, (len(models), 1))
     return [
         sysid.SystemTrajectory(
@@ -171,6 +174,11 @@ def residual_fn(prob: Problem, model_sequences: list[sysid.ModelSequences]) -> C
             # optimize wants one column per candidate, chunks stacked as for a 1-D x.
             n_fd = np.shape(x)[1]
             res = res.T.reshape(n_fd, -1).T
-        return [project(prob, res)], [[p] for p in preds[:nc]], [[r] for r in recs[:nc]]
+        res = project(prob, res)
+        if prob.shooting:  # the continuity residuals below the angles' (multiple shooting)
+            cont = prob.continuity
+            res = np.concatenate([res, cont[0]]) if res.ndim == 1 else np.vstack(
+                [res, np.column_stack(cont)])  # fmt: skip
+        return [res], [[p] for p in preds[:nc]], [[r] for r in recs[:nc]]
 
     return fn

@@ -38,13 +38,14 @@ from twin.simreal.fit.freerun import free_run_fit
 from twin.simreal.fit.params import FITTABLE, check_param_names
 from twin.simreal.fit.problem import Problem
 from twin.simreal.fit.residual import model_sequences, quiet_sysid, residual_fn
+from twin.simreal.fit.shooting import state_parameters
 from twin.simreal.fit.stages import ROUND_ITERS, Stage, converged, delay_on_grid, optimize
 
 __all__ = ["OBJECTIVES", "FitResult", "fit_rig", "identifiability"]
 
 # What the optimiser minimises: each log's free run; chunked predictions; the chunks first,
-# then the free run from their result.
-OBJECTIVES = ("free", "chunks", "staged")
+# then the free run from their result; chunks with continuity (multiple shooting).
+OBJECTIVES = ("free", "chunks", "staged", "shooting")
 FREE_POLISH_ITERS = 15  # optimiser iterations of the staged fit's free-run stage
 DEFAULT_OBJECTIVE = "staged"  # the best free run on the tests (README, "From a real log ...")
 
@@ -342,9 +343,15 @@ def _optimise(
     polish: the parameters are near, and a free-run rollout costs as much as all chunks).
     """
     whole = max(float(s.t[-1] - s.t[0]) for s in series) + 1.0  # one chunk per log
-    prob = Problem(series, rig, names, chunk_s if objective in ("chunks", "staged") else whole)
+    prob = Problem(series, rig, names, whole if objective == "free" else chunk_s)
     params = _start_params(prob, rig)
     initial = {n: float(params[n].value[0]) for n in names}
+    if objective == "shooting":  # the chunks' states join the parameters
+        prob.shooting = True
+        with quiet_sysid():
+            refine_states(prob, initial)
+        for p in state_parameters(prob):
+            params.add(p)
     run = _solve(prob, params, initial, max_iters, rounds)
     if objective == "staged":
         evaluations = prob.evaluations
@@ -424,7 +431,8 @@ def fit_rig(
                                            max_iters, rounds)  # fmt: skip
     continuous = run.continuous
     fitted = prob.values_of(run.opt_params)
-    interval95 = {n: float(w) for n, w in zip(names, run.intervals, strict=True)}
+    # The rig's parameters come first in the vector (multiple shooting's states after them).
+    interval95 = {n: float(w) for n, w in zip(names, run.intervals[: len(names)], strict=True)}
     unidentified = identifiability(fitted, interval95)
     written, fitted_rig = _written_rig(prob, rig, fitted, unidentified)
     chunked_before = _chunk_fit_percent(series, rig, names, chunk_s, initial)

@@ -68,6 +68,8 @@ def optimize(
             params, residual_fn, optimizer="mujoco", verbose=False,
             max_iters=max_iters, x_scale="jac", output=trace, xtol=LM_XTOL,
         )  # fmt: skip
+    if prob.shooting:  # the states are parameters: nothing to project
+        return Stage(params, result, prob.chunks, None)
     values = prob.values_of(params)
     if prob.bases is None:
         refine_states(prob, values)
