@@ -10,12 +10,15 @@ from twin.simreal.fit.solve import FitResult, fit_rig
 from twin.synthetic import perturbed_rig, synthetic_log
 
 
-def test_pitch_only_fit(tmp_path):
+@pytest.mark.parametrize("objective", ["staged", "chunks", "shooting"])
+def test_pitch_only_fit(tmp_path, objective):
     """A locked-yaw rig (pitch only): damping +30 %, thrust +15 % recovered within 2 %."""
     nominal = load_rig(locked_axis="yaw")
     truth = perturbed_rig(nominal, {"B_p": 1.3, "K_pp": 1.15}, input_delay=0.0)
     log = synthetic_log(tmp_path / "p.csv", truth=truth, nominal=nominal, duration=12.0)
-    result = fit_rig([log], ["B_p", "K_pp"], nominal, max_iters=30, rounds=2)
+    result = fit_rig([log], ["B_p", "K_pp"], nominal, max_iters=30, rounds=2, objective=objective)
+    assert result.objective == objective
+    assert result.free_run_after[str(log)]["pitch"] > 98  # chunks alone: the least (98.4 here)
     assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
     assert result.fitted["K_pp"] == pytest.approx(truth.params.K_pp, rel=0.02)
     assert list(result.fit_percent_after) == ["pitch"]

@@ -1,0 +1,41 @@
+"""Multiple shooting's continuity: the jump between where a chunk ends and the next begins."""
+
+import numpy as np
+import pytest
+
+from twin.logs import read_log
+from twin.rig import load_rig
+from twin.simreal.fit.chunks import uniform_series
+from twin.simreal.fit.problem import Problem
+from twin.simreal.fit.residual import model_sequences, quiet_sysid, residual_fn
+from twin.simreal.fit.shooting import links, state_parameters
+from twin.simreal.fit.solve import _start_params
+from twin.synthetic import synthetic_log
+
+
+def test_continuity_residuals_follow_the_chunks_states(tmp_path):
+    """Three 1 s chunks of one log: two links. Raising chunk 1's initial angle by 0.01 rad
+    lowers the first link's angle residual by exactly 0.01 rad (scaled as the fit scales
+    it) and leaves its rate residual alone; the second link moves (chunk 1 starts higher)."""
+    rig = load_rig(locked_axis="yaw")
+    log = read_log(synthetic_log(tmp_path / "p.csv", truth=rig, nominal=rig, duration=3.0))
+    prob = Problem([uniform_series(log, rig.params)], rig, ["B_p"], 1.0)
+    prob.shooting = True
+    assert links(prob) == [(0, 1), (1, 2)]
+    params = _start_params(prob, rig)
+    for p in state_parameters(prob):
+        params.add(p)
+    x = params.as_vector()
+    bumped = x.copy()
+    bumped[1 + 2] += 0.01  # B_p, z0 (angle, rate), then z1's angle
+    with quiet_sysid():
+        fn = residual_fn(prob, model_sequences(prob, prob.rig({}).model))
+        res = fn(np.column_stack([x, bumped]), params)[0][0]
+    base, moved = res[-4:, 0], res[-4:, 1]  # two links of (angle, rate)
+    w = np.sqrt(prob.n) / prob.scale[0]
+    assert moved[0] - base[0] == pytest.approx(-0.01 * w, rel=1e-6)
+    assert moved[1] == pytest.approx(base[1], abs=1e-12)
+    assert abs(moved[2] - base[2]) > 1e-3 * w
+    # The angles' residuals of chunk 0 do not depend on chunk 1's state.
+    n0 = prob.n - 1
+    np.testing.assert_array_equal(res[:n0, 0], res[:n0, 1])
