@@ -50,7 +50,8 @@ What ``mujoco.sysid`` cannot express directly, and how it is handled:
   at 0), and starts from 30 ms when the rig has none.
 
 **Judged by the free run.** Whatever the objective (``staged``, the default: the chunks, then
-each whole log's free run from their result; ``free``; ``chunks``), the fit reports the
+each whole log's free run from their result; ``free``; ``chunks``; ``shooting``, multiple
+shooting with continuity, :mod:`twin.simreal.fit.shooting`), the fit reports the
 free-run fit percent of the starting and the written rig
 (:func:`twin.simreal.fit.freerun.free_run_fit`), and a parameter whose 95 % interval is
 infinite or wider than its value keeps the rig's value (:func:`twin.simreal.fit.solve.
@@ -63,7 +64,8 @@ response): such a parameter comes back "not identified" rather than written.
 The modules, in the order a fit uses them: ``params`` (what may be fitted, within which
 bounds), ``chunks`` (a log on the control-period grid, cut into chunks; the delay shift),
 ``problem`` (the chunks and the candidate's rig and inputs), ``freerun`` (the free-run fit
-percent that judges a fit), ``residual`` (the residual as
+percent that judges a fit), ``shooting`` (multiple shooting's states and continuity),
+``residual`` (the residual as
 ``mujoco.sysid`` calls it, one batched rollout per candidate), ``states`` (the chunks' states
 and the projection basis), ``stages`` (an optimiser run, convergence, the delay on the grid),
 ``solve`` (:func:`fit_rig`) and ``outputs`` (:func:`write_fit_outputs`).
