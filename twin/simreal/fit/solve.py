@@ -8,8 +8,9 @@ physics steps, and the confidence intervals.
 
 The objective (:data:`OBJECTIVES`) is the chunked prediction (``"chunks"``: every chunk from
 its own fitted state), the free run (``"free"``: one chunk per log, the whole log from its
-fitted initial state), or both in turn (``"staged"``, the default: the chunks bring the
-parameters near, the free run finishes). Whichever, the fit is judged by the free run
+fitted initial state), both in turn (``"staged"``, the default: the chunks bring the
+parameters near, the free run finishes), or multiple shooting (``"shooting"``: the chunks'
+states are parameters, tied by continuity residuals). Whichever, the fit is judged by the free run
 (:func:`twin.simreal.fit.freerun.free_run_fit`) before and after; a parameter whose 95 %
 interval is infinite or wider than its value is not identified and keeps the rig's own value
 (:attr:`FitResult.unidentified` says which experiment would excite it).
@@ -398,7 +399,9 @@ def fit_rig(
         input delay then gets one more fit on whole physics steps.
     objective
         ``"staged"`` (the default: chunks, then each log's free run from their result),
-        ``"free"`` (only the free run, from the start) or ``"chunks"`` (:data:`OBJECTIVES`).
+        ``"free"`` (only the free run, from the start), ``"chunks"``, or ``"shooting"``
+        (chunks whose states are parameters, with continuity: :mod:`twin.simreal.fit.
+        shooting`); see :data:`OBJECTIVES`.
 
     Returns
     -------
