@@ -25,7 +25,7 @@ from twin.errors import UserError
 from twin.rig import Rig, load_rig, rig_spec
 from twin.rotors import effective_voltages
 from twin.simreal.fit.chunks import Chunk, Series, make_chunks, shift_voltages
-from twin.simreal.fit.params import MIN_LAG_S
+from twin.simreal.fit.params import start_value
 from twin.simreal.measures import fit_percent
 from twin.thrust import ThrustCurve
 
@@ -75,13 +75,13 @@ class Problem:
         self.substeps = p.substeps
         self.fixed = p.as_dict()
         self.fixed.pop("g")
-        # motor_lag is an alias (NaN when the motors' lags differ): only a fitted one is kept,
-        # and it sets both motors (rig_values); its start is the longer lag.
+        # ``motor_lag`` is an alias of both motors' lags (NaN when they differ): the fixed
+        # values hold the motors' own keys, and a fitted ``motor_lag`` sets both (see rig()).
         self.fixed.pop("motor_lag")
-        self.fit_lag = "motor_lag" in names
-        if self.fit_lag:
-            start_lag = max(p.motor_lag_p, p.motor_lag_y)
-            self.fixed["motor_lag"] = start_lag if start_lag >= MIN_LAG_S else 0.02
+        if "motor_lag" in names:
+            self.fixed["motor_lag"] = max(p.motor_lag_p, p.motor_lag_y)
+        for n in names:  # a parameter that is off (0) starts from a sensible value
+            self.fixed[n] = start_value(n, float(self.fixed[n]), p)
         self.fixed_delay = float(self.fixed["input_delay"])
         model = self.rig({}).model
         self.joints = [j for j in ("pitch", "yaw") if _has_joint(model, j)]
@@ -97,6 +97,10 @@ class Problem:
         self.qpos_cols = [1 + int(model.jnt_qposadr[model.joint(j).id]) for j in self.joints]
         self.bases: np.ndarray | None = None  # (chunks, residuals per chunk, 2 joints)
         self.evaluations = 0
+        # Multiple shooting (twin.simreal.fit.shooting): the chunks' states are parameters,
+        # and the last rollout's continuity residuals, one array per candidate.
+        self.shooting = False
+        self.continuity: list[np.ndarray] = []
 
     def _scales(self) -> np.ndarray:
         """Spread of each angle about its chunk means, over all chunks (rad)."""
@@ -109,27 +113,23 @@ class Problem:
         return np.array(out)
 
     # -- models
-    def rig_values(self, values: Mapping[str, float]) -> dict[str, Any]:
-        """Every rig parameter: the fixed ones and ``values`` (fitted, by name, SI units).
-
-        A fitted ``motor_lag`` (or its start) is written to both motors' own keys, which
-        :func:`twin.rig.load_rig` would otherwise prefer to it.
-        """
-        v = dict(self.fixed)
-        v.update(values)
-        if "motor_lag" in v:
-            v["motor_lag_p"] = v["motor_lag_y"] = v.pop("motor_lag")
-        return v
-
     def rig(self, values: Mapping[str, float]) -> Rig:
         """The rig with ``values`` (fitted ones by name, SI units), without actuator delay."""
-        v = self.rig_values(values)
+        v = self.candidate_values(values)
         v["input_delay"] = 0.0  # applied by shifting the voltages (see twin.simreal.fit)
         rig = load_rig(None, **v)
         # The fit reads the state, not the sensors, and no geom collides (contype 0): skip
         # both stages of mj_step (15 % of a step of this model).
         rig.model.opt.disableflags |= _SKIPPED_STAGES
         return rig
+
+    def candidate_values(self, values: Mapping[str, float]) -> dict[str, Any]:
+        """Every rig parameter of a candidate: the fixed ones with ``values`` on top."""
+        v = dict(self.fixed)
+        v.update(values)
+        if "motor_lag" in v:
+            v["motor_lag_p"] = v["motor_lag_y"] = v.pop("motor_lag")
+        return v
 
     def values_of(self, params: sysid.ParameterDict) -> dict[str, float]:
         """The fitted parameters' values by name (SI units)."""
@@ -142,23 +142,26 @@ class Problem:
         return self.rig(values).model
 
     def delay_lag(self, values: Mapping[str, float]) -> tuple[float, tuple[float, float]]:
-        """Input delay and the two motors' lags (s) of a candidate, fixed ones if not fitted."""
-        delay = values.get("input_delay", self.fixed_delay)
-        v = self.rig_values({k: x for k, x in values.items() if k == "motor_lag"})
-        return float(delay), (float(v["motor_lag_p"]), float(v["motor_lag_y"]))
+        """Input delay and the two motor lags (s) of a candidate, fixed ones if not fitted."""
+        v = self.candidate_values(values)
+        return float(v["input_delay"]), (float(v["motor_lag_p"]), float(v["motor_lag_y"]))
 
     def spec(self) -> mujoco.MjSpec:
         """The rig's spec, built the way :func:`twin.rig.load_rig` builds it (no delay).
 
         sysid keeps a spec per model group (it compiles it once to check the data's shapes).
         """
-        values = self.rig_values({})
+        values = self.candidate_values({})
         values["input_delay"] = 0.0
         return rig_spec(values)
 
     # -- the chunks as the rollouts see them
     def initial_state(self, model: mujoco.MjModel, ch: Chunk, act: np.ndarray | None) -> np.ndarray:
-        """MuJoCo's full physics state of ``model`` at a chunk's start, filter state ``act``."""
+        """MuJoCo's full physics state of ``model`` at a chunk's start, filter states ``act``.
+
+        ``act`` holds the filter state of each motor that has one (a motor without lag has
+        no state in MuJoCo).
+        """
         qpos, qvel = np.zeros(model.nq), np.zeros(model.nv)
         for c, j in enumerate(self.joints):  # qpos is in tree order: yaw before pitch
             jid = model.joint(j).id
@@ -201,17 +204,19 @@ class Problem:
         act = []
         for c, lag in enumerate(lags):
             if lag <= 0:
-                continue
+                continue  # no filter, no state
             back = min(ch.k0, math.ceil(10 * lag / self.dt) + 1)
-            if back > 0:
-                hist = shifted(ch.k0 - back, back)[:, c]
-                # MuJoCo's exact filter per physics step: a[j+1] = a[j] + alpha (u[j] - a[j]),
-                # from a = u at the window start.
-                alpha = 1.0 - math.exp(-self.ts / lag)
-                y, _ = lfilter([alpha], [1.0, alpha - 1.0], hist, zi=[(1.0 - alpha) * hist[0]])
-                act.append(float(y[-1]))
-            else:
-                act.append(float(u[0, c]))
+            if back == 0:
+                # The log's start: 0 V before it, as the twin's replay starts (the free run
+                # that judges the fit), so the rotor spins up from rest.
+                act.append(0.0)
+                continue
+            hist = shifted(ch.k0 - back, back)[:, c]
+            # MuJoCo's exact filter per physics step: a[j+1] = a[j] + alpha (u[j] - a[j]),
+            # from a = u at the window start.
+            alpha = 1.0 - math.exp(-self.ts / lag)
+            y, _ = lfilter([alpha], [1.0, alpha - 1.0], hist, zi=[(1.0 - alpha) * hist[0]])
+            act.append(float(y[-1]))
         return u, np.array(act)
 
     def chunk_fit_percent(self, preds: Sequence[Any]) -> dict[str, float]:

@@ -1,19 +1,24 @@
 """System identification: fits on synthetic logs recover the parameters they were made with."""
 
+import math
+
 import pytest
 
 from twin.rig import load_rig
 from twin.simreal.fit.outputs import write_fit_outputs
-from twin.simreal.fit.solve import fit_rig
+from twin.simreal.fit.solve import FitResult, fit_rig
 from twin.synthetic import perturbed_rig, synthetic_log
 
 
-def test_pitch_only_fit(tmp_path):
+@pytest.mark.parametrize("objective", ["staged", "chunks", "shooting"])
+def test_pitch_only_fit(tmp_path, objective):
     """A locked-yaw rig (pitch only): damping +30 %, thrust +15 % recovered within 2 %."""
     nominal = load_rig(locked_axis="yaw")
     truth = perturbed_rig(nominal, {"B_p": 1.3, "K_pp": 1.15}, input_delay=0.0)
     log = synthetic_log(tmp_path / "p.csv", truth=truth, nominal=nominal, duration=12.0)
-    result = fit_rig([log], ["B_p", "K_pp"], nominal, max_iters=30, rounds=2)
+    result = fit_rig([log], ["B_p", "K_pp"], nominal, max_iters=30, rounds=2, objective=objective)
+    assert result.objective == objective
+    assert result.free_run_after[str(log)]["pitch"] > 98  # chunks alone: the least (98.4 here)
     assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
     assert result.fitted["K_pp"] == pytest.approx(truth.params.K_pp, rel=0.02)
     assert list(result.fit_percent_after) == ["pitch"]
@@ -75,3 +80,33 @@ def test_a_rig_whose_motors_lag_differently_is_fitted(tmp_path):
     result = fit_rig([log], ["B_p"], nominal, max_iters=30, rounds=2)
     assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
     assert (result.rig.params.motor_lag_p, result.rig.params.motor_lag_y) == (0.04, 0.01)
+
+
+def test_worse_means_any_logs_angle_lost_free_run_fit():
+    """A constant angle (nan before) does not count; any other drop does, per log."""
+    result = object.__new__(FitResult)
+    result.free_run_before = {"a": {"pitch": 80.0, "yaw": math.nan}, "b": {"pitch": 60.0}}
+    result.free_run_after = {"a": {"pitch": 85.0, "yaw": 10.0}, "b": {"pitch": 61.0}}
+    assert not result.worse
+    result.free_run_after["b"]["pitch"] = 59.0
+    assert result.worse
+    result.free_run_after["b"]["pitch"] = math.nan
+    assert result.worse
+
+
+def test_several_logs_of_different_lengths_fit_one_rig(tmp_path):
+    """Two pitch-only logs (4 s and 6.5 s, other inputs): one rig, each log's free run judged
+    over its whole length."""
+    nominal = load_rig(locked_axis="yaw")
+    truth = perturbed_rig(nominal, {"B_p": 1.25, "K_pp": 1.1}, input_delay=0.0)
+    logs = [
+        synthetic_log(tmp_path / f"{i}.csv", truth=truth, nominal=nominal, duration=d, seed=i)
+        for i, d in enumerate((4.0, 6.5))
+    ]
+    result = fit_rig(logs, ["B_p", "K_pp"], nominal, max_iters=20, rounds=2)
+    assert result.objective == "staged" and result.chunks == 2  # one 4 s piece per log
+    assert result.fitted["B_p"] == pytest.approx(truth.params.B_p, rel=0.02)
+    assert result.fitted["K_pp"] == pytest.approx(truth.params.K_pp, rel=0.02)
+    assert set(result.free_run_after) == {str(p) for p in logs}
+    for p in logs:
+        assert result.free_run_after[str(p)]["pitch"] > 97 > result.free_run_before[str(p)]["pitch"]
