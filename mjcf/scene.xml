@@ -6,6 +6,9 @@
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
     <global azimuth="120" elevation="-20" offwidth="1280" offheight="720"/>
+    <!-- Mesa's software GL draws a 640x480 frame in 93 ms with MuJoCo's defaults (4096 shadow
+         map, 4x multisampling) and in 36 ms with these, a look hardly different (README). -->
+    <quality shadowsize="1024" offsamples="0"/>
   </visual>
 
   <asset>

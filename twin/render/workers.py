@@ -9,7 +9,9 @@ one line without one), and a forked child would inherit its half of the driver's
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -74,6 +76,24 @@ def _chunk(bounds: tuple[int, int]) -> list[np.ndarray]:
     return [draw_frame(renderer, spec, i) for i in range(*bounds)]
 
 
+@contextlib.contextmanager
+def _llvmpipe_threads(threads: int) -> Iterator[None]:
+    """``LP_NUM_THREADS`` set to ``threads`` meanwhile, unless the user set it.
+
+    Mesa's software rasteriser (llvmpipe) starts a thread per core in every GL context: with a
+    worker per core, they fight for the cores. One thread each drew a 30 s log at 30 fps in
+    26.5 s instead of 31.0 s with two workers on two cores (2026-12-16, ``helitwin render``).
+    """
+    if "LP_NUM_THREADS" in os.environ:
+        yield
+        return
+    os.environ["LP_NUM_THREADS"] = str(threads)
+    try:
+        yield
+    finally:
+        del os.environ["LP_NUM_THREADS"]
+
+
 def frames(
     spec: FrameSpec, workers: int = 1, progress: Callable[[float], None] | None = None
 ) -> Iterator[np.ndarray]:
@@ -89,7 +109,10 @@ def frames(
     spec.renderer().close()  # no OpenGL context: one clear error here, before the workers
     ctx = multiprocessing.get_context("spawn")
     chunks = [(a, min(a + CHUNK_FRAMES, n)) for a in range(0, n, CHUNK_FRAMES)]
-    with ctx.Pool(min(workers, len(chunks)), initializer=_start, initargs=(spec,)) as pool:
+    count = min(workers, len(chunks))
+    with _llvmpipe_threads(max(1, (os.cpu_count() or 1) // count)):  # the workers inherit it
+        pool = ctx.Pool(count, initializer=_start, initargs=(spec,))
+    with pool:
         for k, drawn in enumerate(pool.imap(_chunk, chunks)):
             if progress is not None:
                 progress(k / len(chunks))
