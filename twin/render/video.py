@@ -76,6 +76,9 @@ def write_frames(frames: Iterable[np.ndarray], out: str | Path, fps: float) -> i
     with imageio.get_writer(
         out, format="FFMPEG", fps=fps, codec="libx264", pixelformat="yuv420p", quality=8,
         macro_block_size=2, ffmpeg_log_level="error",
+        # x264's veryfast preset: 2.7 ms a 640x480 frame against 4.0 for its default
+        # (medium), for a file 22 % larger (300 frames of a paper run, 2026-12-16)
+        output_params=["-preset", "veryfast"],
     ) as writer:  # fmt: skip
         for frame in frames:
             writer.append_data(frame)  # type: ignore[attr-defined]
