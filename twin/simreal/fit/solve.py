@@ -365,6 +365,20 @@ def _optimise(
 
 
 # long: half of it is the numpydoc docstring; the steps are in _optimise and _written_rig
+def _check_locked_axes(logs: Sequence[Log], rig: Rig) -> None:
+    """Refuse a log whose rig locked an axis (its channels are zeros, not data) for a rig
+    that leaves that axis free: the fit would fit the free axis to the zeros."""
+    free = rig.params.locked_axis
+    for lg in logs:
+        axis = lg.locked_axis
+        if axis != "none" and axis != free:
+            raise UserError(
+                f"{lg.path}: its {axis} channels are zeros (its rig locks {axis}), but the rig "
+                f"to fit has {axis} free; fit it with a rig that locks {axis} "
+                f"(--rig with locked_axis = \"{axis}\", or --locked-axis {axis})"
+            )
+
+
 def fit_rig(
     logs: Sequence[Log | str | Path],
     names: Sequence[str],
@@ -425,6 +439,7 @@ def fit_rig(
     read = [lg if isinstance(lg, Log) else read_log(lg) for lg in logs]
     if not read:
         raise UserError("fit: name at least one log")
+    _check_locked_axes(read, rig)
     if rounds < 1:
         raise UserError(f"fit: rounds must be at least 1, got {rounds}")
     if objective not in OBJECTIVES:

@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from twin.errors import UserError
 from twin.rig import load_rig
 from twin.simreal.fit.outputs import write_fit_outputs
 from twin.simreal.fit.solve import FitResult, fit_rig
@@ -110,3 +111,13 @@ def test_several_logs_of_different_lengths_fit_one_rig(tmp_path):
     assert set(result.free_run_after) == {str(p) for p in logs}
     for p in logs:
         assert result.free_run_after[str(p)]["pitch"] > 97 > result.free_run_before[str(p)]["pitch"]
+
+
+def test_a_log_of_a_locked_axis_is_refused_for_a_rig_with_that_axis_free(tmp_path):
+    """Its yaw channels are zeros, not data: one line, naming the log and what to pass."""
+    locked = load_rig(locked_axis="yaw")
+    log = synthetic_log(tmp_path / "p.csv", truth=locked, nominal=locked, duration=2.0)
+    with pytest.raises(UserError, match=r"p\.csv: its yaw channels are zeros.*--locked-axis yaw"):
+        fit_rig([log], ["B_p"], load_rig())
+    result = fit_rig([log], ["B_p"], locked, max_iters=2, rounds=1)  # the same rig: fitted
+    assert set(result.fitted) == {"B_p"}
