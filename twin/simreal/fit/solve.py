@@ -375,7 +375,7 @@ def _check_locked_axes(logs: Sequence[Log], rig: Rig) -> None:
             raise UserError(
                 f"{lg.path}: its {axis} channels are zeros (its rig locks {axis}), but the rig "
                 f"to fit has {axis} free; fit it with a rig that locks {axis} "
-                f"(--rig with locked_axis = \"{axis}\", or --locked-axis {axis})"
+                f'(--rig with locked_axis = "{axis}", or --locked-axis {axis})'
             )
 
 
