@@ -29,10 +29,12 @@ def hold(t: float) -> tuple[float, float]:
 
 
 # The machine is shared (2 cores): a 20 ms scheduling stall of the emulator process is a
-# test-environment artefact, not what these tests check, so they allow 100 ms; the rig's
-# watchdog (50 ms by default) gets 200 ms in the runs that check something else (a stall of
-# the loop, emulator and sink sharing two cores measured over 50 ms in 1 of 10 slcan runs).
-STALE_S = 0.1
+# test-environment artefact, not what these tests check, so they allow 200 ms (100 ms was
+# exceeded once, by a slcan run with 1 % dropped and corrupted frames in a fresh-clone CI of
+# 2026-12-16); the rig's watchdog (50 ms by default) gets 200 ms in the runs that check
+# something else (a stall of the loop, emulator and sink sharing two cores measured over
+# 50 ms in 1 of 10 slcan runs).
+STALE_S = 0.2
 WATCHDOG = ("--watchdog", "200")
 
 

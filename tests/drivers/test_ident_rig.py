@@ -62,8 +62,13 @@ def test_an_ident_run_through_the_serial_emulator_ends_at_zero_volts(tmp_path, e
     log = read_log(result.log)
     assert log.metadata["status"] == "complete" and log.metadata["motors_disabled"]
     exc = log["v_exc_pitch"]
-    runs = exc[np.r_[0, np.flatnonzero(np.diff(exc)) + 1]]  # each run's value, in order
-    assert runs.tolist() == [0.0, 2.0, -2.0]
+    starts = np.r_[0, np.flatnonzero(np.diff(exc)) + 1]
+    runs = exc[starts]  # each run's value, in order
+    assert runs[:3].tolist() == [0.0, 2.0, -2.0]
+    # On a loaded machine the schedule has once ended before the log did (a trailing 0 V run,
+    # seen once in a fresh-clone CI, its length not recorded): allowed up to 0.1 s of rows
+    if len(runs) > 3:
+        assert runs[3:].tolist() == [0.0] and len(exc) - starts[3] <= 100
 
 
 def test_a_staircase_on_a_rig_logs_its_set_points_and_gives_a_curve(tmp_path, capsys):

@@ -364,7 +364,6 @@ def _optimise(
     return prob, params, initial, run
 
 
-# long: half of it is the numpydoc docstring; the steps are in _optimise and _written_rig
 def _check_locked_axes(logs: Sequence[Log], rig: Rig) -> None:
     """Refuse a log whose rig locked an axis (its channels are zeros, not data) for a rig
     that leaves that axis free: the fit would fit the free axis to the zeros."""
@@ -379,6 +378,7 @@ def _check_locked_axes(logs: Sequence[Log], rig: Rig) -> None:
             )
 
 
+# long: half of it is the numpydoc docstring; the steps are in _optimise and _written_rig
 def fit_rig(
     logs: Sequence[Log | str | Path],
     names: Sequence[str],
