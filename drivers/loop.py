@@ -415,14 +415,14 @@ class _Run:
             prev = sample
             if self.on_rig is None:
                 vp, vy = pacer.command = rig.write(*tick(pitch, yaw, pitch_ref, yaw_ref))
+                pitch_ref, yaw_ref, e_p, e_y = tick.last  # as the schedule moved them
             else:  # the rig's own law: stream the set-points, log what it applied
                 vp, vy = self.on_rig.period(rig, sample, t, pitch_ref, yaw_ref)
-                tick.last = (pitch_ref, yaw_ref, 0.0, 0.0)
+                e_p = e_y = 0.0  # no schedule on the rig (run_on_device refuses one)
             done = time.monotonic()
             timing.compute[n] = done - start
             if done - start > timing.period:
                 timing.counters["overruns"] += 1
-            pitch_ref, yaw_ref, e_p, e_y = tick.last
             row = (t, pitch, yaw, pitch_ref, yaw_ref, vp, vy, sample.timestamp, start - host0,
                    sample.sequence, sample.status, sample.faults)  # fmt: skip
             writer.append((*row, e_p, e_y) if scheduled else row)

@@ -59,6 +59,7 @@ class Progress:
         self.enabled = enabled
         self.tty = sys.stderr.isatty()
         self._last = -1
+        self._finished = False
 
     def __call__(self, fraction: float) -> None:
         """Show ``fraction`` (0 to 1) of the work done."""
@@ -75,8 +76,9 @@ class Progress:
         self._last = pct
 
     def done(self) -> None:
-        """Finish the bar."""
-        if self.enabled:
+        """Finish the bar (once: a second call shows nothing)."""
+        if self.enabled and not self._finished:
+            self._finished = True
             sys.stderr.write(
                 f"\r{self.label} [{'#' * 25}] 100%\n" if self.tty else f"{self.label}: done\n"
             )

@@ -367,10 +367,10 @@ def _optimise(
 def _check_locked_axes(logs: Sequence[Log], rig: Rig) -> None:
     """Refuse a log whose rig locked an axis (its channels are zeros, not data) for a rig
     that leaves that axis free: the fit would fit the free axis to the zeros."""
-    free = rig.params.locked_axis
+    locked = rig.params.locked_axis
     for lg in logs:
         axis = lg.locked_axis
-        if axis != "none" and axis != free:
+        if axis != "none" and axis != locked:
             raise UserError(
                 f"{lg.path}: its {axis} channels are zeros (its rig locks {axis}), but the rig "
                 f"to fit has {axis} free; fit it with a rig that locks {axis} "
