@@ -8,8 +8,13 @@
 
   <!-- noslip_iterations: MuJoCo's post-solver that removes the creep of its soft (regularised)
        dry friction, so that a joint with frictionloss stops dead (model card, "Friction");
-       without frictionloss it has nothing to do and changes nothing. -->
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81" noslip_iterations="20"/>
+       without frictionloss it has nothing to do and changes nothing.
+       island="disable": the model is one kinematic tree, so MuJoCo's constraint island
+       discovery has nothing to split and only costs time in a step with a constraint
+       (friction, a stop); the results are the same doubles. -->
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81" noslip_iterations="20">
+    <flag island="disable"/>
+  </option>
 
   <!-- userdata: the slots twin/batch_control.py marks a batch's simulations with (the engine
        never reads them; a plain twin leaves them at zero). -->

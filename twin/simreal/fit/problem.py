@@ -132,8 +132,17 @@ class Problem:
         return v
 
     def values_of(self, params: sysid.ParameterDict) -> dict[str, float]:
-        """The fitted parameters' values by name (SI units)."""
-        return {n: float(params[n].value[0]) for n in self.names}
+        """The fitted parameters' values by name (SI units), inside their bounds.
+
+        The minimiser's steps land on a bound only up to rounding (a friction of -1.7e-18 N m
+        was seen), which the rig's own checks would refuse: each value is clipped to its
+        parameter's bounds.
+        """
+        out = {}
+        for n in self.names:
+            p = params[n]
+            out[n] = float(np.clip(p.value[0], p.min_value[0], p.max_value[0]))
+        return out
 
     def build_model(self, params: sysid.ParameterDict, spec: mujoco.MjSpec) -> mujoco.MjModel:
         """The candidate's model, as sysid's ``build_model`` hook (``spec`` is not used)."""

@@ -108,16 +108,31 @@ def custom_rollout(
     if prob.shooting:
         prob.continuity = continuity(prob, state, param_dicts)
     times = np.tile(np.arange(control.shape[1]) * prob.ts, (len(models), 1))
+    clocks = [_clock(state[b], prob.ts) for b in range(len(models))]
     return [
         sysid.SystemTrajectory(
             model=models[b],
             control=sysid.TimeSeries(times[b], control[b], ctrl_mapping),
-            sensordata=sysid.TimeSeries(state[b][:, 0], sensordata[b], rollout_signal_mapping),
+            sensordata=sysid.TimeSeries(clocks[b], sensordata[b], rollout_signal_mapping),
             initial_state=init[b],
-            state=sysid.TimeSeries(state[b][:, 0], state[b], rollout_state_mapping),
+            state=sysid.TimeSeries(clocks[b], state[b], rollout_state_mapping),
         )
         for b in range(len(models))
     ]
+
+
+def _clock(state: np.ndarray, ts: float) -> np.ndarray:
+    """The times of a rollout's rows (s), also for a candidate whose simulation diverged.
+
+    MuJoCo resets a simulation that blows up (its time back to 0) and goes on from the
+    model's rest pose: the rows then keep their places on the control grid, and their far-off
+    angles make the candidate's residual large instead of ending the fit with sysid's
+    "times must be strictly increasing".
+    """
+    t = state[:, 0]
+    if len(t) < 2 or bool(np.all(np.diff(t) > 0.0)):
+        return t
+    return t[0] + np.arange(len(t)) * ts
 
 
 def modify_residual(

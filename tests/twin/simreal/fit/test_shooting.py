@@ -39,3 +39,16 @@ def test_continuity_residuals_follow_the_chunks_states(tmp_path):
     # The angles' residuals of chunk 0 do not depend on chunk 1's state.
     n0 = prob.n - 1
     np.testing.assert_array_equal(res[:n0, 0], res[:n0, 1])
+
+
+def test_a_candidate_a_rounding_below_its_bound_builds_at_the_bound(tmp_path):
+    """The minimiser may step to -1.7e-18 N m for a friction bounded at 0: the candidate's
+    value is the bound, and its model builds (the rig refuses a negative friction)."""
+    rig = load_rig(locked_axis="yaw")
+    log = read_log(synthetic_log(tmp_path / "p.csv", truth=rig, nominal=rig, duration=1.0))
+    prob = Problem([uniform_series(log, rig.params)], rig, ["F_p"], 1.0)
+    params = _start_params(prob, rig)
+    params["F_p"].value[0] = -1.7e-18
+    assert params["F_p"].min_value[0] == 0.0
+    assert prob.values_of(params) == {"F_p": 0.0}
+    assert prob.build_model(params, None).dof_frictionloss.min() == 0.0
