@@ -14,13 +14,17 @@
   <asset>
     <texture name="groundplane" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.2 0.3"
       markrgb="0.8 0.8 0.8" width="300" height="300"/>
-    <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="5 5"
-      reflectance="0.2"/>
+    <!-- No reflectance: a mirrored floor costs MuJoCo a second pass of the whole scene
+         (36 ms a 640x480 frame with Mesa's software GL instead of 23), for a reflection
+         too faint to see at 0.2 (README, "See it"). -->
+    <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="5 5"/>
   </asset>
 
   <worldbody>
     <light name="key" pos="0 0 2.5" dir="0 0 -1" directional="true"/>
-    <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="0"
+    <!-- A 4 m x 4 m floor, not an infinite plane: the plane's far texels to the horizon took
+         a third of a frame with Mesa's software GL (README, "See it"). -->
+    <geom name="floor" size="2 2 0.05" type="plane" material="groundplane" contype="0"
       conaffinity="0"/>
     <!-- Cameras of `helitwin render --camera` (twin/render/scene.py names them). front looks
          at the nose along -x (image up is world +z, so nose up is image up); side looks along

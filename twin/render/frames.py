@@ -63,8 +63,8 @@ class FrameRenderer:
     camera : str
         A preset of :data:`~twin.render.scene.CAMERAS`.
     fast : bool
-        Without shadows and the floor's reflection (about three times faster with Mesa's
-        software OpenGL).
+        Without shadows (about two and a half times faster with Mesa's software OpenGL; the
+        scene's floor reflects nothing either way).
     """
 
     def __init__(self, width: int, height: int, camera: str = "front", fast: bool = False):
