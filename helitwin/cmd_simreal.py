@@ -22,6 +22,7 @@ from helitwin._common import (
     positive_float,
     print_json,
 )
+from helitwin._staircase_fit import CURVE_BASES, fit_staircase, staircase_logs
 from twin.errors import UserError
 
 # Imports inside functions: start-up time. A command imports the twin (MuJoCo, numba, scipy,
@@ -202,6 +203,10 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
     names = parse_param_names(args.params)
     rig = load_rig_arg(args)
+    if all(n.rpartition("_")[0] in CURVE_BASES for n in names):
+        logs = staircase_logs(args.logs)
+        if logs is not None:  # the static balance of each level: nothing to replay
+            return fit_staircase(args, names, rig, logs)
     if args.locked_axis is not None:
         values = rig.params.as_dict()
         values.pop("g")
@@ -302,7 +307,9 @@ def register(sub: argparse._SubParsersAction, rig_flag: RigFlag) -> None:
         description="Replays the logged voltages through the twin (in chunks, each from its "
         "fitted state, then the whole log) and fits the named parameters (mujoco.sysid). "
         "Reports the free-run fit before and after; exit 1 when a parameter was not "
-        "identified (kept at its value) or the free run got worse, 2 for user errors.",
+        "identified (kept at its value) or the free run got worse, 2 for user errors. "
+        "Thrust-curve parameters alone and staircase logs alone (run ident --signal "
+        "staircase): the static balance of each steady level instead of a replay.",
     )
     p.set_defaults(handler=cmd_fit)
     p.add_argument("logs", nargs="+", help="logs (CSV) with t, pitch, yaw, v_pitch, v_yaw")

@@ -6,6 +6,7 @@ Angles are plotted in degrees, as the axis labels say; logs hold radians.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -15,7 +16,7 @@ import numpy as np
 
 from twin.logs import Log
 
-__all__ = ["plot_axis", "plot_overview", "plot_voltages"]
+__all__ = ["plot_axis", "plot_curves", "plot_overview", "plot_voltages"]
 
 
 def _axis(ax: plt.Axes, log: Log, name: str, label: str) -> None:
@@ -82,3 +83,22 @@ def plot_overview(log: Log, out: str | Path, title: str = "") -> Path:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return Path(out)
+
+
+def plot_curves(panels: dict[str, tuple[Any, Any, Any, Any]], out: str | Path) -> Path:
+    """A thrust curve per rotor: the staircase levels' effective voltages against the applied
+    ones, and the fitted curve (:func:`twin.ident.curve_fit.curve_panels`)."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.2), squeeze=False)
+    for ax, (axis, (v, f, line, curve)) in zip(axes[0], panels.items(), strict=True):
+        ax.plot(v, f, "o", label="steady levels (static balance)")
+        ax.plot(line, curve, "-", label="fitted curve")
+        ax.plot(line, line, ":", color="0.5", label="linear, V_eff = V")
+        ax.set_xlabel(f"{axis} motor voltage (V)")
+        ax.set_ylabel(f"{axis} effective voltage V_eff (V)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

@@ -22,6 +22,7 @@ by least squares, with 95 % intervals from the Jacobian's covariance and Student
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,6 +40,7 @@ __all__ = [
     "analyze_staircase",
     "curve_points",
     "fit_curve",
+    "is_staircase",
     "quadratic_curve",
     "steady_levels",
     "toml_fragment",
@@ -208,8 +210,19 @@ def _best_fit(v: np.ndarray, f: np.ndarray, model: str, axis: str) -> CurveFit:
     return quadratic if aic(quadratic) < aic(linear) else linear
 
 
-def analyze_staircase(log: Log, p: RigParams, model: str = "auto") -> dict[str, Any]:
-    """The staircase analysis of a log: its levels, the curve points, the fitted curves.
+def is_staircase(log: Log) -> bool:
+    """Whether ``log`` is a staircase run's (``helitwin run ident --signal staircase``: its
+    sidecar's ``experiment.schedule.type``)."""
+    experiment = log.metadata.get("experiment")
+    schedule = experiment.get("schedule") if isinstance(experiment, dict) else None
+    return isinstance(schedule, dict) and schedule.get("type") == "staircase"
+
+
+def analyze_staircase(
+    log: Log | Sequence[Log], p: RigParams, model: str = "auto"
+) -> dict[str, Any]:
+    """The staircase analysis of a log (or of several, their levels together): its levels,
+    the curve points, the fitted curves.
 
     ``model`` is ``"quadratic"``, ``"linear"`` or ``"auto"`` (:func:`_best_fit`). Returns a
     JSON-ready dict: ``levels`` (deg, V, steady or not), ``points`` (V), ``fits`` per axis
@@ -221,7 +234,8 @@ def analyze_staircase(log: Log, p: RigParams, model: str = "auto") -> dict[str, 
     UserError
         If the log has too few steady levels for the model.
     """
-    levels = steady_levels(log)
+    logs = [log] if isinstance(log, Log) else list(log)
+    levels = [lv for one in logs for lv in steady_levels(one)]
     steady = [lv for lv in levels if lv.steady]
     pts = curve_points(steady, p)
     fits = {"pitch": _best_fit(pts[:, 0], pts[:, 1], model, "p")}

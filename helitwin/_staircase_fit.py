@@ -1,0 +1,90 @@
+"""``helitwin fit`` of thrust curves from staircase logs (the static balance, no replay).
+
+Used by :mod:`helitwin.cmd_simreal` when every log is a staircase run's and every
+``--params`` name is a thrust-curve parameter (:mod:`twin.ident.curve_fit`); imports no
+command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from helitwin._common import print_json
+from helitwin._ident_flags import print_curves
+
+# Imports inside functions: start-up time (twin loads numpy, scipy and matplotlib, which the
+# parser must not pay).
+
+__all__ = ["CURVE_BASES", "fit_staircase", "staircase_logs"]
+
+CURVE_BASES = ("dead_band", "v_ref", "curve_scale")  # a curve parameter is one of these + _p/_y
+
+
+def _finite(obj: Any) -> Any:
+    """``obj`` with every non-finite float as None (strict JSON)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def staircase_logs(paths: list[str]) -> list[Any] | None:
+    """The logs at ``paths`` if every one is a staircase run's, else None."""
+    from twin.ident.staircase import is_staircase
+    from twin.logs import read_log
+
+    logs = [read_log(p) for p in paths]
+    return logs if logs and all(is_staircase(log) for log in logs) else None
+
+
+def fit_staircase(args: argparse.Namespace, names: list[str], rig: Any, logs: list[Any]) -> int:
+    """Fit ``names`` to the staircase ``logs``; write the rig config, its report; exit code."""
+    from twin.ident.curve_fit import curve_panels, fit_curve_params
+    from twin.plots import plot_curves
+    from twin.rig import rig_to_toml
+
+    result = fit_curve_params(logs, names, rig)
+    out = Path(args.out)
+    report = Path(args.report_dir) if args.report_dir else out.with_name(f"{out.stem}_fit")
+    report.mkdir(parents=True, exist_ok=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(rig_to_toml(result.rig.params))
+    summary = {
+        "method": "staircase (static balance)",
+        "logs": [str(log.path) for log in logs],
+        "model": result.model,
+        "initial": result.initial,
+        "fitted": result.fitted,
+        "interval95": result.interval95,
+        "written": result.written,
+        "unidentified": result.unidentified,
+        "analysis": {k: v for k, v in result.analysis.items() if k != "toml"},
+    }
+    summary_json = _finite(summary)
+    (report / "fit.json").write_text(json.dumps(summary_json, indent=2) + "\n")
+    plot = plot_curves(curve_panels(result), report / "curves.png")
+    for n, message in result.unidentified.items():
+        print(f"helitwin: {message}; kept {n} = {result.written[n]:.6g}", file=sys.stderr)
+    failed = bool(result.unidentified) and not args.allow_unidentified
+    paths = {"config": str(out), "json": str(report / "fit.json"), "plot": str(plot)}
+    if args.json:
+        print_json({**summary_json, "outputs": paths})
+        return 1 if failed else 0
+    print(f"fit of {', '.join(names)} to {len(logs)} staircase log(s): the static balance "
+          "of each steady level (no replay)")  # fmt: skip
+    print_curves({**result.analysis, "toml_path": out})
+    print(f"  {'parameter':<14} {'initial':>10} {'fitted':>10} {'+-95%':>9} {'written':>10}")
+    for n in names:
+        note = "  (not identified)" if n in result.unidentified else ""
+        print(f"  {n:<14} {result.initial[n]:>10.5g} {result.fitted[n]:>10.5g} "
+              f"{result.interval95[n]:>9.2g} {result.written[n]:>10.5g}{note}")  # fmt: skip
+    print(f"wrote {paths['json']}, {paths['plot']}")
+    return 1 if failed else 0
