@@ -203,16 +203,16 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
     names = parse_param_names(args.params)
     rig = load_rig_arg(args)
-    if all(n.rpartition("_")[0] in CURVE_BASES for n in names):
-        logs = staircase_logs(args.logs)
-        if logs is not None:  # the static balance of each level: nothing to replay
-            return fit_staircase(args, names, rig, logs)
     if args.locked_axis is not None:
         values = rig.params.as_dict()
         values.pop("g")
         values.pop("motor_lag")  # the alias (NaN when the lags differ): each motor's own key
         values["locked_axis"] = args.locked_axis
         rig = load_rig(None, **values)
+    if all(n.rpartition("_")[0] in CURVE_BASES for n in names):
+        logs = staircase_logs(args.logs)
+        if logs is not None:  # the static balance of each level: nothing to replay
+            return fit_staircase(args, names, rig, logs)
     # numpy's warnings (a singular Hessian: an interval of inf, a log of 0) become one line.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)

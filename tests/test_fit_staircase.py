@@ -68,3 +68,17 @@ def test_the_curve_names_say_which_curve_and_refuse_a_mix():
         curve_model(["dead_band_p", "curve_scale_p"])
     with pytest.raises(UserError, match="B_p is not a thrust-curve parameter"):
         curve_model(["B_p"])
+
+
+@pytest.mark.slow
+def test_a_table_curves_scale_is_refused_in_one_line(staircase, tmp_path, capsys):
+    table = tmp_path / "table.toml"
+    table.write_text(rig_to_toml(load_rig(None, pitch_curve=[[2.0, 1.0], [24.0, 24.0]]).params))
+    capsys.readouterr()
+    argv = ["fit", str(staircase), "--params", "curve_scale_p", "--rig", str(table),
+            "--out", str(tmp_path / "f.toml")]  # fmt: skip
+    with pytest.raises(SystemExit) as info:
+        raise SystemExit(main(argv))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2 and len(err) == 1 and "is a measured table" in err[0], err
+    assert not (tmp_path / "f.toml").exists()

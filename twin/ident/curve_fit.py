@@ -103,6 +103,12 @@ def fit_curve_params(logs: Sequence[Log], names: Sequence[str], rig: Rig) -> Cur
             )
             fitted[n], interval[n] = math.nan, math.inf
             continue
+        if isinstance(values[f"{axis}_curve"], tuple) and model == "linear":
+            raise UserError(
+                f"--params {n}: rig {rig.params.name}'s {axis} curve is a measured table, whose "
+                "scale a staircase does not fit here (it fits linear or quadratic curves); "
+                "fit it from a dynamic log (run ident --signal steps) instead"
+            )
         fitted[n], interval[n] = fit[n]["value"], fit[n]["ci95"]
         why = _why_not(n, fitted[n], interval[n], analysis)
         if why is None:
