@@ -107,11 +107,11 @@ class _Tick:
 
     For a :class:`controllers.law.Law` it is the twin's own compiled
     :func:`twin.loops.period.command` on the law's arrays (loaded here, before the rig is
-    connected: its first call takes most of a second), with the schedule's row at the tick's
-    index (ticks are counted, one per rig tick, caught-up ones included, as the twin counts
-    periods); any other controller is stepped through its ``update`` and clipped by the same
-    rule, and takes no schedule. :attr:`last` holds the set-points (rad) and voltage offsets
-    (V) of the last tick, for the log.
+    connected: its first call takes most of a second), with the schedule's row at rig period
+    ``k`` (the rig clock's, as the log's ``t = k period``: a late, caught-up or lost tick
+    moves neither off the other); any other controller is stepped through its ``update`` and
+    clipped by the same rule, and takes no schedule. :attr:`last` holds the set-points (rad)
+    and voltage offsets (V) of the last tick, for the log.
     """
 
     def __init__(
@@ -124,20 +124,18 @@ class _Tick:
             raise ValueError("an identification schedule needs a compiled law")
         self.sched = schedule_table(schedule)
         self.exc_columns = EXC_COLUMNS if schedule is not None else ()  # logged after the rest
-        self.k = 0
         self.last = (0.0, 0.0, 0.0, 0.0)
         if self.law is not None:
             p, s = self.law
             command(p, s.copy(), 0.0, 0.0, 0.0, 0.0, *vmax, self.sched, 0)
 
     def __call__(
-        self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
+        self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float, k: int
     ) -> tuple[float, float]:
-        """Voltages (V, within the rig's limits) for one rig tick; angles in rad."""
+        """Voltages (V, within the rig's limits) for rig period ``k``; angles in rad."""
         if self.law is not None:
             p, s = self.law
-            out = command(p, s, pitch, yaw, pitch_ref, yaw_ref, *self.vmax, self.sched, self.k)
-            self.k += 1
+            out = command(p, s, pitch, yaw, pitch_ref, yaw_ref, *self.vmax, self.sched, k)
             self.last = out[4:]
             return out[2], out[3]
         self.last = (pitch_ref, yaw_ref, 0.0, 0.0)
@@ -224,7 +222,7 @@ def run_loop(
     reference
         ``t (s) -> (pitch_ref, yaw_ref)`` (rad).
     duration
-        Length of the run (s of loop time).
+        Length of the run, s: ``round(duration / period)`` rig periods, as the twin's.
     log_path
         CSV log; the JSON sidecar goes beside it.
     metadata
@@ -371,6 +369,7 @@ class _Run:
         )  # counts per second
         self.n = 0  # periods logged
         self.t = 0.0  # loop time of the last period, s
+        self.end = max(1, round(duration / pacer.period))  # rig periods 0 .. end-1, the twin's
 
     def loop(self, writer: LogWriter, timing: _Timing) -> None:
         """Connect, activate and run until ``duration``; raises on any fault."""
@@ -397,8 +396,9 @@ class _Run:
             n = self.n
             sample = pacer.next(n, sample, timing.counters)
             start = time.monotonic()
-            t = self.t = pacer.time_of(n, sample, rig0)
-            if t >= self.duration:
+            k = pacer.period_of(n, sample, rig0)  # the schedule's key, and the log's time
+            t = self.t = k * pacer.period
+            if k >= self.end:
                 break
             if n:
                 timing.periods[n - 1] = start - last_start
@@ -410,11 +410,11 @@ class _Run:
             pitch_ref, yaw_ref = self.reference(t)
             if n and pacer.pacing == "telemetry":
                 missed = timing.missed(sample, prev)
-                for _ in range(missed if self.on_rig is None else 0):  # the rig ran those
-                    tick(pitch, yaw, pitch_ref, yaw_ref)
+                for back in range(missed if self.on_rig is None else 0, 0, -1):  # the rig ran
+                    tick(pitch, yaw, pitch_ref, yaw_ref, k - back)  # those, just before k
             prev = sample
             if self.on_rig is None:
-                vp, vy = pacer.command = rig.write(*tick(pitch, yaw, pitch_ref, yaw_ref))
+                vp, vy = pacer.command = rig.write(*tick(pitch, yaw, pitch_ref, yaw_ref, k))
                 pitch_ref, yaw_ref, e_p, e_y = tick.last  # as the schedule moved them
             else:  # the rig's own law: stream the set-points, log what it applied
                 vp, vy = self.on_rig.period(rig, sample, t, pitch_ref, yaw_ref)

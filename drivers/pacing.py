@@ -83,6 +83,15 @@ class Pacer:
             counters["gaps_held"] += not held
             held = True
 
-    def time_of(self, n: int, sample: Sample, rig0: float) -> float:
-        """Loop time of period ``n``, s: the rig's clock, or the timer's."""
-        return sample.timestamp - rig0 if self.pacing == "telemetry" else n * self.period
+    def period_of(self, n: int, sample: Sample, rig0: float) -> int:
+        """The rig period that loop period ``n`` runs at: the rig clock's periods since
+        ``rig0`` (s), or the timer's count ``n``.
+
+        An integer, counted from the clock's ticks: the clock's seconds are ``tick * TICK_S``
+        in floating point, and a difference of two of them can fall short of the ticks'
+        exact time (``14.345 - 12.345 < 2.0``), which compared with a run's duration let one
+        more period into the run.
+        """
+        if self.pacing == "telemetry":
+            return round((sample.timestamp - rig0) / self.period)
+        return n

@@ -186,10 +186,10 @@ def test_the_rig_loops_tick_is_the_law_and_the_clip() -> None:
     tick = _Tick(law, vmax)
     assert tick.law is not None
     inputs = [(-0.7, 0.0, 0.0, 0.17), (-0.5, 0.05, 0.0, 0.17), (0.3, 2.0, 0.0, -3.0)]
-    for pitch, yaw, rp, ry in inputs:
+    for k, (pitch, yaw, rp, ry) in enumerate(inputs):
         vp, vy = same.update(pitch, yaw, rp, ry)
         expected = (min(max(vp, -vmax[0]), vmax[0]), min(max(vy, -vmax[1]), vmax[1]))
-        assert tick(pitch, yaw, rp, ry) == expected
+        assert tick(pitch, yaw, rp, ry, k) == expected
     np.testing.assert_array_equal(law.kernel_arrays[1], same.kernel_arrays[1])
     assert abs(expected[1]) == vmax[1]  # the last one asked for more: clipped
 
@@ -200,7 +200,7 @@ def test_the_rig_loops_tick_is_the_law_and_the_clip() -> None:
             return 100.0, -100.0
 
     plain = _Tick(Python(), vmax)
-    assert plain.law is None and plain(0.0, 0.0, 0.0, 0.0) == (vmax[0], -vmax[1])
+    assert plain.law is None and plain(0.0, 0.0, 0.0, 0.0, 0) == (vmax[0], -vmax[1])
 
 
 class SilentTwinRig(TwinDevice):

@@ -92,7 +92,7 @@ def test_the_batch_applies_the_schedule_like_the_single_twin() -> None:
             np.testing.assert_array_equal(run.trajectories[name][i], single[:, COL[name]], name)
 
 
-def test_the_rig_tick_applies_the_schedule_by_tick_count() -> None:
+def test_the_rig_tick_applies_the_schedule_at_the_period_it_is_given() -> None:
     """_Tick (drivers.loop) against the schedule's rule written out here with the law's
     Python ``update``: set-point offset, offset added (or alone on an open axis), clip."""
     p = load_rig().params
@@ -112,5 +112,5 @@ def test_the_rig_tick_applies_the_schedule_by_tick_count() -> None:
         vp = z[0] if z[2] else vp + z[0]
         vy = z[1] if z[3] else vy + z[1]
         want = (min(max(vp, -vmax[0]), vmax[0]), min(max(vy, -vmax[1]), vmax[1]))
-        assert tick(pitch, yaw, 0.0, 0.1) == want, k
+        assert tick(pitch, yaw, 0.0, 0.1, k) == want, k
         assert tick.last == (0.0 + z[4], 0.1 + z[5], z[0], z[1])
