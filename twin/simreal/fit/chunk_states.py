@@ -19,11 +19,25 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
+from twin.simreal.fit.chunks import Chunk
 from twin.simreal.fit.problem import Problem, threads
 
-__all__ = ["STATE_WINDOW_FIT_S", "linearize_states", "refine_states"]
+__all__ = ["STATE_WINDOW_FIT_S", "free_states", "linearize_states", "refine_states"]
 
 STATE_WINDOW_FIT_S = 0.3  # s of each chunk whose angles refine its initial state
+
+
+def free_states(ch: Chunk, joints: int) -> int:
+    """How many of a chunk's initial state values are fitted (angles first, then rates).
+
+    A chunk at its log's start (``k0 == 0``) fits its angles only: its rates stay at 0, the
+    body at rest as its rotors are (0 V before the log, :meth:`Problem.controls`) and as the
+    free run that judges the fit starts (:func:`twin.simreal.fit.freerun.free_run_fit`). A
+    fitted rate there takes up the rotors' spin-up from rest, which tells their lag best,
+    and friction carries it for seconds: on the independent-truth log a pitch rate of
+    -0.025 rad/s stood in for 0.6 of the 2.8 % that motor_lag_p came out short.
+    """
+    return joints if ch.k0 == 0 else 2 * joints
 
 
 def _state_sensitivity(
@@ -72,7 +86,10 @@ def _step_states(prob: Problem, res: Sequence[np.ndarray], jacs: Sequence[np.nda
     p = prob.start.params
     chunks = []
     for ch, r, jac in zip(prob.chunks, res, jacs, strict=True):
-        dz = np.linalg.lstsq(jac, r, rcond=None)[0]
+        k = free_states(ch, nj)
+        dz = np.zeros(2 * nj)
+        if k:
+            dz[:k] = np.linalg.lstsq(jac[:, :k], r, rcond=None)[0]
         z = np.concatenate([ch.qpos, ch.qvel]) + dz
         if "pitch" in prob.joints:
             c = prob.joints.index("pitch")
@@ -107,4 +124,11 @@ def linearize_states(prob: Problem, values: Mapping[str, float]) -> None:
     """
     res, jacs = _state_sensitivity(prob, values, prob.n - 1)
     _step_states(prob, res, jacs)
-    prob.bases = np.stack([np.linalg.qr(j)[0] for j in jacs])
+    nj = len(prob.joints)
+    bases = []
+    for ch, jac in zip(prob.chunks, jacs, strict=True):
+        basis = np.zeros_like(jac)  # a held state value: a zero column, nothing projected
+        k = free_states(ch, nj)
+        basis[:, :k] = np.linalg.qr(jac[:, :k])[0]
+        bases.append(basis)
+    prob.bases = np.stack(bases)

@@ -135,6 +135,8 @@ def make_chunks(
             qpos, qvel = [], []
             for j in joints:
                 q, v = _local_state(s.angles[j], k0, h, p.control_period)
+                if k0 == 0:
+                    v = 0.0  # a log starts at rest (twin.simreal.fit.chunk_states.free_states)
                 if j == "pitch":
                     q = min(max(q, p.pitch_min), p.pitch_max)
                 qpos.append(q)

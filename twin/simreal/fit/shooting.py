@@ -19,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 from mujoco import sysid
 
+from twin.simreal.fit.chunk_states import free_states
 from twin.simreal.fit.chunks import Chunk
 from twin.simreal.fit.problem import Problem
 
@@ -40,11 +41,16 @@ def links(prob: Problem) -> list[tuple[int, int]]:
 
 
 def state_parameters(prob: Problem) -> list[sysid.Parameter]:
-    """One parameter per chunk: its initial angles and rates (rad, rad/s), from its estimate."""
+    """One parameter per chunk: its initial angles and rates (rad, rad/s), from its estimate.
+
+    A chunk at its log's start has its angles only: its rates stay at 0 (at rest, see
+    :func:`twin.simreal.fit.chunk_states.free_states`).
+    """
     out = []
     for c, ch in enumerate(prob.chunks):
-        z = np.concatenate([ch.qpos, ch.qvel])
-        span = np.array([_ANGLE_SPAN] * len(ch.qpos) + [_RATE_SPAN] * len(ch.qvel))
+        k = free_states(ch, len(ch.qpos))
+        z = np.concatenate([ch.qpos, ch.qvel])[:k]
+        span = np.array([_ANGLE_SPAN] * len(ch.qpos) + [_RATE_SPAN] * len(ch.qvel))[:k]
         out.append(sysid.Parameter(STATE_NAME.format(c), nominal=z, min_value=z - span,
                                    max_value=z + span))  # fmt: skip
     return out
@@ -57,7 +63,8 @@ def shot_chunk(prob: Problem, params: sysid.ParameterDict, c: int, ch: Chunk) ->
         return ch
     z = np.asarray(params[name].value, dtype=float)
     nj = len(prob.joints)
-    return replace(ch, qpos=z[:nj], qvel=z[nj:])
+    rates = z[nj:] if len(z) > nj else np.zeros(nj)  # a log's start: at rest
+    return replace(ch, qpos=z[:nj], qvel=rates)
 
 
 def continuity(
