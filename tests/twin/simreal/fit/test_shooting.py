@@ -27,7 +27,9 @@ def test_continuity_residuals_follow_the_chunks_states(tmp_path):
         params.add(p)
     x = params.as_vector()
     bumped = x.copy()
-    bumped[1 + 2] += 0.01  # B_p, z0 (angle, rate), then z1's angle
+    # B_p, z0 (the angle only: the log starts at rest), then z1's angle
+    assert len(params["z0"].value) == 1
+    bumped[1 + 1] += 0.01
     with quiet_sysid():
         fn = residual_fn(prob, model_sequences(prob, prob.rig({}).model))
         res = fn(np.column_stack([x, bumped]), params)[0][0]
