@@ -28,7 +28,9 @@ What ``mujoco.sysid`` cannot express directly, and how it is handled:
   candidate is judged with its own best states; between rounds the states take a
   Gauss-Newton step over the whole chunk and the basis is renewed. The first round still
   holds the states fixed: from a distant start the projection can follow the states into a
-  wrong basin.
+  wrong basin. A log's first chunk fits its angles only: its rates stay at 0, the body at
+  rest as its rotors are, and as the free run starts
+  (:func:`twin.simreal.fit.chunk_states.free_states`).
 - **Input delay.** MuJoCo's actuator delay keeps a history buffer in the state, whose size
   depends on the delay, so a chunk's initial state would need the voltages from before the
   chunk and the state size would change with the parameter. Instead the fit model has no
