@@ -91,7 +91,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", type=positive_float, default=1.0, help=speed)
     p.add_argument("--true", action="store_true", help="pose from the true state (sim logs)")
     p.add_argument("--no-overlay", action="store_true", help="no time, angles, voltages text")
-    p.add_argument("--fast", action="store_true", help="no shadows; x264 ultrafast")
+    p.add_argument("--fast", action="store_true", help="no shadows (~2.5x faster)")
     workers = "processes drawing frames, each with its own OpenGL context (0, the default: two "
     workers += "on two cores or more for 150 frames or more)"
     p.add_argument("--workers", type=int, default=0, help=workers)

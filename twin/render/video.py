@@ -66,15 +66,14 @@ def gif_durations(n: int, fps: float) -> list[int]:
     return [int(10 * d) for d in np.diff(ends, prepend=0)]
 
 
-def write_frames(
-    frames: Iterable[np.ndarray], out: str | Path, fps: float, fast: bool = False
-) -> int:
+def write_frames(frames: Iterable[np.ndarray], out: str | Path, fps: float) -> int:
     """Encode ``frames`` (``H x W x 3`` uint8) to ``out`` (.gif or .mp4); returns the count.
 
-    ``fast`` encodes an MP4 with x264's ``ultrafast`` preset instead of ``veryfast``: 1.3 ms
-    a 640x480 frame instead of 2.1 (encoding alone), and less of the cores taken from the
-    renderer, for a file 2.7 times larger (300 shadowless frames of a moving log: 1.32 MB
-    against 0.50 MB, 2026-12-16).
+    An MP4 is H.264 with x264's ``ultrafast`` preset: 1.3 ms a 640x480 frame instead of 2.2
+    for ``veryfast`` (encoding alone), and less of the two cores taken from the renderer
+    (the whole render 1.13–1.24x bare frames instead of 1.18–1.28x, three alternated runs),
+    for a file 2.7 times larger (300 frames of a moving log: 1.79 MB against 0.65 MB,
+    2026-12-16).
     """
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -84,9 +83,7 @@ def write_frames(
     with imageio.get_writer(
         out, format="FFMPEG", fps=fps, codec="libx264", pixelformat="yuv420p", quality=8,
         macro_block_size=2, ffmpeg_log_level="error",
-        # x264's veryfast preset: 2.7 ms a 640x480 frame against 4.0 for its default
-        # (medium), for a file 22 % larger (300 frames of a paper run, 2026-12-16)
-        output_params=["-preset", "ultrafast" if fast else "veryfast"],
+        output_params=["-preset", "ultrafast"],  # see the docstring
     ) as writer:  # fmt: skip
         for frame in frames:
             writer.append_data(frame)  # type: ignore[attr-defined]
@@ -152,7 +149,7 @@ def render_log(
     ghost : Log, optional
         A second log (the twin beside a rig run) drawn translucent at the same times.
     fast : bool
-        No shadows, and an MP4 encoded with x264's fastest preset (:func:`write_frames`).
+        No shadows.
     workers : int
         Processes drawing frames (:mod:`twin.render.workers`); 1 draws them here, 0 picks
         two on a machine with two cores or more for :data:`AUTO_PARALLEL_FRAMES` frames or
@@ -174,7 +171,7 @@ def render_log(
     spec = FrameSpec(poses, ghost_poses, overlay, speed, label, width, height, camera, fast)
     if workers == 0:
         workers = min(2, os.cpu_count() or 1) if len(poses) >= AUTO_PARALLEL_FRAMES else 1
-    n = write_frames(frames(spec, workers, progress), out, fps, fast)
+    n = write_frames(frames(spec, workers, progress), out, fps)
     return RenderResult(
         out=out, frames=n, log_seconds=float(times[-1] - times[0]) + speed / fps,
         video_seconds=n / fps, wall_seconds=time.perf_counter() - start,
