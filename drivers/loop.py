@@ -5,13 +5,12 @@ Quanser's HIL task reads pace their loop) or by a host timer (each period polls 
 sample). Every period is logged with :class:`twin.logs.LogWriter` (the base columns, the
 voltages as sent after the limits, and the rig clock, host clock, sequence, status and
 fault bits); the sidecar gets the timing (period and jitter percentiles, overruns, late and
-missing samples, rig ticks caught up or lost, the longest gap between samples) and the link's
-error counters.
+missing samples, rig ticks caught up or lost, the longest gap) and the link's error counters.
 
 Any fault ends the run the same way: 0 V, deactivate, flush the log, and one
-:class:`drivers.device.DeviceFault` line saying what happened. Faults: telemetry older than
-``stale_after_s``, the link lost, a fault bit from the rig, an encoder jump no motion could
-make, pitch beyond a soft limit, Ctrl-C, SIGTERM, or an exception from the controller.
+:class:`drivers.device.DeviceFault` line saying what happened: stale telemetry, the link lost,
+a rig fault bit, an encoder jump no motion could make, pitch beyond a soft limit, Ctrl-C,
+SIGTERM, or an exception from the controller.
 """
 
 from __future__ import annotations
@@ -109,9 +108,9 @@ class _Tick:
     :func:`twin.loops.period.command` on the law's arrays (loaded here, before the rig is
     connected: its first call takes most of a second), with the schedule's row at rig period
     ``k`` (the rig clock's, as the log's ``t = k period``: a late, caught-up or lost tick
-    moves neither off the other); any other controller is stepped through its ``update`` and
-    clipped by the same rule, and takes no schedule. :attr:`last` holds the set-points (rad)
-    and voltage offsets (V) of the last tick, for the log.
+    moves neither off the other); any other controller is stepped through its ``update``
+    (``update_at(k, ...)`` if it has one) and clipped by the same rule; it takes no schedule.
+    :attr:`last` holds the set-points (rad) and voltage offsets (V) of the last tick.
     """
 
     def __init__(
@@ -139,7 +138,9 @@ class _Tick:
             self.last = out[4:]
             return out[2], out[3]
         self.last = (pitch_ref, yaw_ref, 0.0, 0.0)
-        vp, vy = self.controller.update(pitch, yaw, pitch_ref, yaw_ref)
+        at = getattr(self.controller, "update_at", None)  # keyed by the rig period, if it can
+        c = (k, pitch, yaw, pitch_ref, yaw_ref)
+        vp, vy = at(*c) if at is not None else self.controller.update(*c[1:])
         return clamp(vp, self.vmax[0]), clamp(vy, self.vmax[1])
 
 

@@ -44,8 +44,9 @@ class InputDisturbance:
     ``K^-1 tau_d(t)`` on top of the controller's voltages (K the voltage-to-torque matrix):
     the same torque on the axes as the twin's external torque, except that it passes the
     voltage limits and, on yaw, the rigid body's ``cos(theta)``. The integrator has to reject
-    it all the same (paper, section "Disturbance Rejection"). Time is counted in updates,
-    one per rig tick (the loop also steps the controller for ticks whose samples were lost).
+    it all the same (paper, section "Disturbance Rejection"). The disturbance's time is the
+    rig period the loop gives :meth:`update_at` (``t = k period``, the log's time, through
+    late, caught-up and lost ticks alike); :meth:`update` counts its own calls instead.
     """
 
     def __init__(self, controller: Controller, disturbance: PiecewiseConstant, params: RigParams):
@@ -65,10 +66,17 @@ class InputDisturbance:
     def update(
         self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
     ) -> tuple[float, float]:
-        """The controller's voltages plus the disturbance's (V)."""
-        vp, vy = self.controller.update(pitch, yaw, pitch_ref, yaw_ref)
-        dp, dy = self.voltages(self._k * self.dt)
+        """The controller's voltages plus the disturbance's (V), at the next update's time."""
         self._k += 1
+        return self.update_at(self._k - 1, pitch, yaw, pitch_ref, yaw_ref)
+
+    def update_at(
+        self, k: int, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
+    ) -> tuple[float, float]:
+        """The controller's voltages plus the disturbance's at rig period ``k`` (V)."""
+        vp, vy = self.controller.update(pitch, yaw, pitch_ref, yaw_ref)
+        dp, dy = self.voltages(k * self.dt)
+        self._k = k + 1
         return vp + dp, vy + dy
 
     def voltages(self, t: float) -> tuple[float, float]:

@@ -285,3 +285,26 @@ def test_the_end_of_a_run_waits_for_the_rig_to_say_it_disabled(tmp_path, pd):
             run_loop(rig, pd, hold, 0.05, tmp_path / "run.csv")
     meta = read_log(tmp_path / "run.csv").metadata
     assert meta["motors_disabled"] is False and meta["status"].startswith("fault")
+
+
+def test_a_disturbance_on_the_rig_follows_the_rig_period_through_lost_ticks() -> None:
+    """The host-side disturbance is K^-1 tau_d(k period) at the period the loop gives, not
+    at a count of its own updates: after 10 lost ticks it is still the torque of its tick."""
+    from drivers.run import InputDisturbance
+    from twin.disturbance import PiecewiseConstant
+
+    params = load_rig().params
+    vmax = (params.v_pitch_max, params.v_yaw_max)
+
+    class Zero:
+        def reset(self, pitch: float, yaw: float) -> None: ...
+
+        def update(self, *_: float) -> tuple[float, float]:
+            return 0.0, 0.0
+
+    steps = PiecewiseConstant((0.0, 0.015), ((0.1, 0.0), (0.0, 0.05)))  # s; N m
+    tick = _Tick(InputDisturbance(Zero(), steps, params), vmax)
+    k_inv = np.linalg.inv(params.torque_matrix)
+    for k in [*range(0, 10), *range(20, 25)]:  # ticks 10..19 lost
+        expected = k_inv @ (np.array([0.1, 0.0]) if k < 15 else np.array([0.0, 0.05]))
+        np.testing.assert_allclose(tick(0.0, 0.0, 0.0, 0.0, k), expected, rtol=1e-12)
