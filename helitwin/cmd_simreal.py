@@ -204,9 +204,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
     names = parse_param_names(args.params)
     rig = load_rig_arg(args)
     if args.locked_axis is not None:
-        values = rig.params.as_dict()
-        values.pop("g")
-        values.pop("motor_lag")  # the alias (NaN when the lags differ): each motor's own key
+        values = rig.params.settings()
         values["locked_axis"] = args.locked_axis
         rig = load_rig(None, **values)
     if all(n.rpartition("_")[0] in CURVE_BASES for n in names):

@@ -179,6 +179,15 @@ class RigParams:
         """The parameters as a plain dict (JSON- and TOML-ready)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
+    def settings(self) -> dict[str, Any]:
+        """The parameters as :func:`load_rig` takes them back (``load_rig(None, **s)``):
+        without the derived ``g`` and the aliases (``motor_lag``, NaN when the motors' lags
+        differ; each motor's own key is there)."""
+        out = self.as_dict()
+        for key in ("g", *ALIASES):
+            out.pop(key)
+        return out
+
     # Derived quantities of the paper's model, in one place.
     @property
     def pitch_inertia(self) -> float:

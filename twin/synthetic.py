@@ -55,9 +55,7 @@ def perturbed_rig(
     """A rig whose parameters are ``base``'s times ``scales``, with an input delay (s)."""
     base = base if base is not None else load_rig()
     scales = DEFAULT_PERTURBATION if scales is None else scales
-    values = base.params.as_dict()
-    values.pop("g")
-    values.pop("motor_lag")  # an alias, NaN when the motors' lags differ: scaled as both
+    values = base.params.settings()  # motor_lag, an alias: scaled as both motors' keys
     for name, factor in scales.items():
         for key in ALIASES.get(name, (name,)):
             values[key] = values[key] * factor

@@ -193,9 +193,7 @@ def bench_physics(rig: Rig, duration: float, repeats: int) -> dict[str, Any]:
         Rounds of paired timings (median).
     """
     scenario = paper_scenario(duration)
-    values = rig.params.as_dict()
-    for key in ("g", "motor_lag"):  # derived, and NaN when the lags differ
-        values.pop(key)
+    values = rig.params.settings()
 
     def loop_of(extra: dict[str, Any]) -> Callable[[], None]:
         r = load_rig(None, **{**values, **extra}) if extra else rig

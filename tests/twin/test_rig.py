@@ -236,3 +236,15 @@ def test_input_delay_holds_whole_steps_over_a_long_run():
             forces[k] = data.actuator_force
         out.append(forces)
     np.testing.assert_array_equal(out[0], out[1])
+
+
+def test_a_rigs_settings_load_back_to_the_same_rig() -> None:
+    """RigParams.settings is what load_rig takes: no derived g, no motor_lag alias (NaN here,
+    the motors' lags differ), and loading it back gives the same parameters."""
+    params = load_rig(motor_lag_p=0.03, motor_lag_y=0.01, F_p=0.02).params
+    settings = params.settings()
+    assert "g" not in settings and "motor_lag" not in settings
+    again = load_rig(None, **settings).params.as_dict()
+    assert {k: v for k, v in again.items() if k != "motor_lag"} == {
+        k: v for k, v in params.as_dict().items() if k != "motor_lag"
+    }

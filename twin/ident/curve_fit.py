@@ -88,9 +88,7 @@ def fit_curve_params(logs: Sequence[Log], names: Sequence[str], rig: Rig) -> Cur
     """
     model = curve_model(names)
     analysis = analyze_staircase(logs, rig.params, model)
-    values = rig.params.as_dict()
-    for key in ("g", "motor_lag"):  # derived, and NaN when the lags differ
-        values.pop(key)
+    values = rig.params.settings()
     initial = {n: float(values[n]) for n in names}
     fitted, interval, written, unidentified = {}, {}, dict(initial), {}
     for n in names:

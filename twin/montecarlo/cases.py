@@ -16,7 +16,7 @@ import numpy as np
 from twin.errors import UserError
 from twin.montecarlo.specs import DisturbanceSpec, FieldError, InitialSpec, Perturbation
 from twin.parameters import ALIASES
-from twin.rig import PARAMETERS, Rig, RigParams, load_rig
+from twin.rig import Rig, RigParams, load_rig
 
 __all__ = ["Case", "case_rig", "draw_cases"]
 
@@ -69,9 +69,9 @@ class Case:
 
 
 def _nominal_values(nominal: RigParams) -> dict[str, Any]:
-    # Without the aliases: RigParams.motor_lag is NaN when the motors' lags differ, and the
-    # motors' own keys would win over it anyway (twin.configs.expand).
-    values = {k: v for k, v in nominal.as_dict().items() if k in PARAMETERS and k not in ALIASES}
+    # Without the aliases (RigParams.settings): motor_lag is NaN when the motors' lags differ,
+    # and the motors' own keys would win over it anyway (twin.configs.expand).
+    values = nominal.settings()
     return {k: (_round(v) if isinstance(v, float) else v) for k, v in values.items()}
 
 

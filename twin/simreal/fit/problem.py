@@ -73,11 +73,9 @@ class Problem:
         self.dt = p.control_period
         self.ts = p.timestep
         self.substeps = p.substeps
-        self.fixed = p.as_dict()
-        self.fixed.pop("g")
         # ``motor_lag`` is an alias of both motors' lags (NaN when they differ): the fixed
         # values hold the motors' own keys, and a fitted ``motor_lag`` sets both (see rig()).
-        self.fixed.pop("motor_lag")
+        self.fixed = p.settings()
         if "motor_lag" in names:
             self.fixed["motor_lag"] = max(p.motor_lag_p, p.motor_lag_y)
         for n in names:  # a parameter that is off (0) starts from a sensible value
