@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -25,29 +24,22 @@ __all__ = ["CURVE_BASES", "fit_staircase", "staircase_logs"]
 CURVE_BASES = ("dead_band", "v_ref", "curve_scale")  # a curve parameter is one of these + _p/_y
 
 
-def _finite(obj: Any) -> Any:
-    """``obj`` with every non-finite float as None (strict JSON)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
-
-
 def staircase_logs(paths: list[str]) -> list[Any] | None:
-    """The logs at ``paths`` if every one is a staircase run's, else None."""
+    """The logs at ``paths`` if every one is a staircase run's (by its sidecar), else None
+    (and no CSV read: the dynamic fit reads them)."""
     from twin.ident.staircase import is_staircase
     from twin.logs import read_log
+    from twin.logs.sidecar import read_sidecar
 
-    logs = [read_log(p) for p in paths]
-    return logs if logs and all(is_staircase(log) for log in logs) else None
+    if not paths or not all(is_staircase(read_sidecar(p)) for p in paths):
+        return None
+    return [read_log(p) for p in paths]
 
 
 def fit_staircase(args: argparse.Namespace, names: list[str], rig: Any, logs: list[Any]) -> int:
     """Fit ``names`` to the staircase ``logs``; write the rig config, its report; exit code."""
     from twin.ident.curve_fit import curve_panels, fit_curve_params
+    from twin.logs import jsonable
     from twin.plots import plot_curves
     from twin.rig import rig_to_toml
 
@@ -68,7 +60,7 @@ def fit_staircase(args: argparse.Namespace, names: list[str], rig: Any, logs: li
         "unidentified": result.unidentified,
         "analysis": {k: v for k, v in result.analysis.items() if k != "toml"},
     }
-    summary_json = _finite(summary)
+    summary_json = jsonable(summary)
     (report / "fit.json").write_text(json.dumps(summary_json, indent=2) + "\n")
     plot = plot_curves(curve_panels(result), report / "curves.png")
     for n, message in result.unidentified.items():

@@ -22,7 +22,7 @@ by least squares, with 95 % intervals from the Jacobian's covariance and Student
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -210,10 +210,10 @@ def _best_fit(v: np.ndarray, f: np.ndarray, model: str, axis: str) -> CurveFit:
     return quadratic if aic(quadratic) < aic(linear) else linear
 
 
-def is_staircase(log: Log) -> bool:
-    """Whether ``log`` is a staircase run's (``helitwin run ident --signal staircase``: its
-    sidecar's ``experiment.schedule.type``)."""
-    experiment = log.metadata.get("experiment")
+def is_staircase(metadata: Mapping[str, Any]) -> bool:
+    """Whether a log's sidecar ``metadata`` is a staircase run's (``helitwin run ident
+    --signal staircase``: ``experiment.schedule.type``)."""
+    experiment = metadata.get("experiment")
     schedule = experiment.get("schedule") if isinstance(experiment, dict) else None
     return isinstance(schedule, dict) and schedule.get("type") == "staircase"
 
