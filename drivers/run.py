@@ -67,8 +67,7 @@ class InputDisturbance:
         self, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float
     ) -> tuple[float, float]:
         """The controller's voltages plus the disturbance's (V), at the next update's time."""
-        self._k += 1
-        return self.update_at(self._k - 1, pitch, yaw, pitch_ref, yaw_ref)
+        return self.update_at(self._k, pitch, yaw, pitch_ref, yaw_ref)
 
     def update_at(
         self, k: int, pitch: float, yaw: float, pitch_ref: float, yaw_ref: float

@@ -178,7 +178,7 @@ class Problem:
 
     def curves(self, values: Mapping[str, Any]) -> tuple[ThrustCurve, ThrustCurve]:
         """The rotors' thrust curves of a candidate (fitted ``values`` by name, else fixed)."""
-        v = {**self.fixed, **values}
+        v = self.candidate_values(values)
         return ThrustCurve.of(v, "p"), ThrustCurve.of(v, "y")
 
     def controls(
