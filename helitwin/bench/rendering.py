@@ -51,7 +51,6 @@ def _bare_ms(frames: int, fast: bool) -> float:
         renderer.update_scene(data, camera="front")
         if fast:
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         renderer.render()
     elapsed = time.perf_counter() - start
     renderer.close()
@@ -109,7 +108,7 @@ def _figures(r: Result) -> str:
 @register("render", quick=False, summary=_figures)
 def _run_render(rig: Any, duration: float | None, repeats: int) -> list[Result]:
     # Rendering does not depend on the rig: the scene is mjcf/scene.xml. With and without
-    # shadows and reflections (--fast), the costliest part with Mesa's software OpenGL; and
+    # shadows (--fast), the costliest part with Mesa's software OpenGL; and
     # --fast with two worker processes (what helitwin render uses by default on two cores).
     seconds = simulated_seconds(duration)
     return [bench_render(seconds, repeats), bench_render(seconds, repeats, fast=True),

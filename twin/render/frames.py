@@ -63,8 +63,7 @@ class FrameRenderer:
     camera : str
         A preset of :data:`~twin.render.scene.CAMERAS`.
     fast : bool
-        Without shadows (about two and a half times faster with Mesa's software OpenGL; the
-        scene's floor reflects nothing either way).
+        Without shadows (about two and a half times faster with Mesa's software OpenGL).
     """
 
     def __init__(self, width: int, height: int, camera: str = "front", fast: bool = False):
@@ -116,7 +115,6 @@ class FrameRenderer:
                 scene.geoms[i].rgba[:] = GHOST_RGBA
         if self._fast:
             r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-            r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
 
     def render(
         self, pitch: float, yaw: float, ghost: tuple[float, float] | None = None
