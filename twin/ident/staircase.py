@@ -32,6 +32,8 @@ from scipy import optimize, stats
 from twin.errors import UserError
 from twin.logs.reader import Log
 from twin.rig import RigParams
+from twin.rotors import effective_voltages
+from twin.thrust import QUADRATIC, ThrustCurve
 
 __all__ = [
     "CurveFit",
@@ -112,8 +114,11 @@ def curve_points(levels: list[Level], p: RigParams) -> np.ndarray:
 
 
 def quadratic_curve(v: np.ndarray, v0: float, v_ref: float) -> np.ndarray:
-    """``sign(V) max(|V| - V0, 0)^2 / V_ref`` (V)."""
-    return np.sign(v) * np.maximum(np.abs(v) - v0, 0.0) ** 2 / v_ref
+    """``sign(V) max(|V| - V0, 0)^2 / V_ref`` (V): the twin's own quadratic curve
+    (:func:`twin.thrust.effective_voltage`, compiled), so that what a staircase fits is what
+    the twin then runs."""
+    curve = ThrustCurve(QUADRATIC, float(v0), float(v_ref), 1.0, (0.0,), (0.0,))
+    return effective_voltages(curve, np.asarray(v, dtype=float))
 
 
 @dataclass(frozen=True)
