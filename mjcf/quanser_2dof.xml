@@ -9,10 +9,13 @@
   <!-- noslip_iterations: MuJoCo's post-solver that removes the creep of its soft (regularised)
        dry friction, so that a joint with frictionloss stops dead (model card, "Friction");
        without frictionloss it has nothing to do and changes nothing.
+       solver="PGS": a step has at most three constraint rows (two friction, one stop), and
+       MuJoCo's dual solver with the noslip pass costs less there than Newton with it
+       (model card, "Friction"). The paper's run is the same doubles with either.
        island="disable": the model is one kinematic tree, so MuJoCo's constraint island
        discovery has nothing to split and only costs time in a step with a constraint
        (friction, a stop); the results are the same doubles. -->
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81" noslip_iterations="20">
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81" noslip_iterations="20" solver="PGS">
     <flag island="disable"/>
   </option>
 
