@@ -32,6 +32,7 @@ __all__ = [
     "non_negative_float",
     "positive_float",
     "positive_int",
+    "print_hints",
     "print_json",
     "rig_flag",
 ]
@@ -151,6 +152,13 @@ def load_rig_arg(args: argparse.Namespace) -> Any:
     from twin.rig import load_rig
 
     return load_rig(args.rig) if getattr(args, "rig", None) else load_rig()
+
+
+def print_hints(hints: list[str]) -> None:
+    """``helitwin: hint: ...`` lines on stderr, after what the command printed on stdout."""
+    sys.stdout.flush()  # a pipe buffers stdout: the hints come after the table there too
+    for hint in hints:
+        print(f"helitwin: hint: {hint}", file=sys.stderr)
 
 
 def print_json(obj: Any) -> None:

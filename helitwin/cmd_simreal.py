@@ -20,6 +20,7 @@ from helitwin._common import (
     headless_gl_default,
     load_rig_arg,
     positive_float,
+    print_hints,
     print_json,
 )
 from helitwin._staircase_fit import CURVE_BASES, fit_staircase, staircase_logs
@@ -62,6 +63,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         )  # fmt: skip
         progress.done()
     passed = all(c.passed for c in comps)
+    hints = [] if passed or args.sim else _compare_hints(real, args)
     if args.json:
         print_json({"passed": passed, "report": str(paths["html"]),
                      "comparisons": [c.as_dict() for c in comps]})  # fmt: skip
@@ -83,7 +85,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
                         f"  failed: {chk.name} = {chk.value:.4g} (limit {chk.kind} {chk.limit:g})"
                     )
         print(f"wrote {paths['html']}, {paths['json']}")
+    print_hints(hints)
     return 0 if passed else 1
+
+
+def _compare_hints(real: Any, args: argparse.Namespace) -> list[str]:
+    """What the log shows that the rig leaves out, with the fit that would add it."""
+    from twin.simreal.fit.signature import friction_hints
+
+    rig = f" --rig {args.rig}" if getattr(args, "rig", None) else ""
+    return [f"{why}: fit it, e.g. helitwin fit {args.real} --params {name},...{rig}"
+            for name, why in friction_hints([real], load_rig_arg(args), [])]  # fmt: skip
 
 
 # -- import / export -----------------------------------------------------------------------
@@ -198,8 +210,10 @@ def _report_warnings(caught: list[warnings.WarningMessage]) -> None:
 
 
 def cmd_fit(args: argparse.Namespace) -> int:
+    from twin.logs import read_log
     from twin.rig import load_rig
     from twin.simreal.fit import fit_rig, write_fit_outputs
+    from twin.simreal.fit.signature import friction_hints
 
     names = parse_param_names(args.params)
     rig = load_rig_arg(args)
@@ -211,15 +225,18 @@ def cmd_fit(args: argparse.Namespace) -> int:
         logs = staircase_logs(args.logs)
         if logs is not None:  # the static balance of each level: nothing to replay
             return fit_staircase(args, names, rig, logs)
+    logs = [read_log(p) for p in args.logs]
     # numpy's warnings (a singular Hessian: an interval of inf, a log of 0) become one line.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
-        result = fit_rig(args.logs, names, rig, chunk_s=args.chunk, max_iters=args.max_iters,
+        result = fit_rig(logs, names, rig, chunk_s=args.chunk, max_iters=args.max_iters,
                          objective=args.objective)  # fmt: skip
         paths = write_fit_outputs(result, args.out, args.report_dir)
     _report_warnings(caught)
     for n, message in result.unidentified.items():
         print(f"helitwin: {message}; kept {n} = {result.written[n]:.6g}", file=sys.stderr)
+    hints = [f"{why} and --params leaves out: add {name} to --params"
+             for name, why in friction_hints(logs, rig, names)]  # fmt: skip
     worse = result.worse
     if worse:
         print("helitwin: WARNING: fit: the fitted rig's free-run fit is worse than the "
@@ -227,9 +244,11 @@ def cmd_fit(args: argparse.Namespace) -> int:
               file=sys.stderr)  # fmt: skip
     failed = worse or (bool(result.unidentified) and not args.allow_unidentified)
     if args.json:
-        print_json({**result.as_dict(), "outputs": {k: str(v) for k, v in paths.items()}})
-        return 1 if failed else 0
-    _print_fit(result, names, paths)
+        outputs = {k: str(v) for k, v in paths.items()}
+        print_json({**result.as_dict(), "outputs": outputs, "hints": hints})
+    else:
+        _print_fit(result, names, paths)
+    print_hints(hints)
     return 1 if failed else 0
 
 

@@ -113,7 +113,7 @@ def test_parameter_names():
         parse_param_names("B_p,B_p")
 
 
-def test_numpy_warnings_of_the_fit_are_one_line(tmp_path, capsys, monkeypatch):
+def test_numpy_warnings_of_the_fit_are_one_line(paper_log, tmp_path, capsys, monkeypatch):
     """Whatever the fit computes (issue "Real-rig fidelity" owns its rules), a numpy warning
     reaches the user as one ``helitwin: warning:`` line, never raw."""
     import warnings
@@ -139,7 +139,7 @@ def test_numpy_warnings_of_the_fit_are_one_line(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(fit, "write_fit_outputs", lambda *a: {"config": tmp_path / "f.toml"})
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a warning that escaped would raise here
-        argv = ["fit", "log.csv", "--params", "B_y", "--out", str(tmp_path / "f.toml")]
+        argv = ["fit", str(paper_log), "--params", "B_y", "--out", str(tmp_path / "f.toml")]
         assert main([*argv, "--json"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("helitwin: warning: fit: numerical trouble"), err
@@ -174,7 +174,7 @@ def test_fit_refuses_to_write_what_the_log_does_not_excite(pitch_only_log, tmp_p
     assert _main([*argv, "--allow-unidentified"]) == 0
 
 
-def test_a_worse_free_run_warns_and_fails(tmp_path, capsys, monkeypatch):
+def test_a_worse_free_run_warns_and_fails(paper_log, tmp_path, capsys, monkeypatch):
     class Result:
         unidentified: ClassVar[dict] = {}
         worse = True
@@ -184,7 +184,7 @@ def test_a_worse_free_run_warns_and_fails(tmp_path, capsys, monkeypatch):
 
     monkeypatch.setattr(fit, "fit_rig", lambda *a, **k: Result())
     monkeypatch.setattr(fit, "write_fit_outputs", lambda *a: {"config": tmp_path / "f.toml"})
-    argv = ["fit", "log.csv", "--params", "B_p", "--out", str(tmp_path / "f.toml"), "--json"]
+    argv = ["fit", str(paper_log), "--params", "B_p", "--out", str(tmp_path / "f.toml"), "--json"]
     assert _main(argv) == 1
     err = capsys.readouterr().err
     assert "helitwin: WARNING: fit: the fitted rig's free-run fit is worse" in err

@@ -37,10 +37,10 @@ def test_coulomb_friction_takes_a_constant_step_per_period():
 
 def _free_run_pitch(capsys, argv):
     rc = main([*argv, "--json", "--quiet", "--no-animation"])
-    out = json.loads(capsys.readouterr().out)
-    pitch = out["comparisons"][-1]["channels"]
+    captured = capsys.readouterr()
+    pitch = json.loads(captured.out)["comparisons"][-1]["channels"]
     assert "yaw" not in pitch and "v_yaw" not in pitch  # the locked axis is skipped
-    return rc, pitch["pitch"]["fit_percent"]
+    return rc, pitch["pitch"]["fit_percent"], captured.err
 
 
 @pytest.mark.slow
@@ -54,12 +54,17 @@ def test_a_new_users_import_fit_compare(tmp_path, capsys):
     meta = json.loads(log.with_suffix(".json").read_text())
     assert meta["imported_from"]["zero_channels"] == ["yaw", "v_yaw"]
     capsys.readouterr()
-    _, before = _free_run_pitch(capsys, ["compare", str(log), "--out", str(tmp_path / "c0"), *rig])
+    _, before, err = _free_run_pitch(capsys, ["compare", str(log), "--out", str(tmp_path / "c0"),
+                                              *rig])  # fmt: skip
+    # The published rig has no friction, and the log's swings show it: compare says so.
+    assert "hint: pendulum.csv: the free pitch swings lose a nearly constant step" in err
+    assert "F_p = 0" in err and "--params F_p," in err
     rc = main(["fit", str(log), "--params", "B_p,F_p,K_pp,h_cm,motor_lag_p", "--out",
                str(fitted), "--json", *rig])  # fmt: skip
     fit = json.loads(capsys.readouterr().out)
     assert rc == 0 and not fit["unidentified"] and not fit["worse"]
-    rc, after = _free_run_pitch(capsys, ["compare", str(log), "--out", str(tmp_path / "c1"),
+    assert fit["hints"] == []  # F_p is fitted
+    rc, after, _ = _free_run_pitch(capsys, ["compare", str(log), "--out", str(tmp_path / "c1"),
                                          "--rig", str(fitted)])  # fmt: skip
     assert after >= 93.0 and after > before
     assert rc == 0  # the fitted twin passes compare's default thresholds
