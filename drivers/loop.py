@@ -26,8 +26,6 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, Protocol
 
-import numpy as np
-
 from controllers.heli_kernel import clamp
 from controllers.law import Law
 from drivers.device import Device, DeviceFault, LifecycleState, TelemetryTimeout
@@ -35,7 +33,8 @@ from drivers.firmware import COMMAND_TIMEOUT_S
 from drivers.onrig import RigLaw
 from drivers.pacing import Pacer, Pacing
 from drivers.realtime import RealtimeSection
-from drivers.samples import Sample, describe_faults, percentiles_ms
+from drivers.samples import Sample, describe_faults
+from drivers.timing import Timing
 from twin.logs import LogWriter
 from twin.loops.period import command, schedule_table
 from twin.schedule import EXC_COLUMNS, Schedule
@@ -144,56 +143,6 @@ class _Tick:
         return clamp(vp, self.vmax[0]), clamp(vy, self.vmax[1])
 
 
-class _Timing:
-    """How the loop kept time: host periods, compute times, counters, gaps between samples."""
-
-    def __init__(self, n_max: int, period: float, stale_after_s: float) -> None:
-        self.period = period
-        self.periods = np.zeros(n_max)  # host time between period starts, s
-        self.compute = np.zeros(n_max)  # host time from sample receipt to command sent, s
-        self.counters = {
-            "overruns": 0,
-            "late_samples": 0,
-            "missing_samples": 0,
-            "ticks_caught_up": 0,  # rig ticks without a period of their own, stepped in catch-up
-            "ticks_lost": 0,  # rig ticks beyond the catch-up limit: the controller never saw them
-            "gaps_held": 0,  # silences of more than HOLD_AFTER_S, the last command held
-            "commands_held": 0,  # the last command re-sent during those silences
-        }
-        self.longest_gap = 0.0  # rig time between consecutive samples the loop used, s
-        self.max_catch_up = max(1, round(stale_after_s / period))  # beyond: the sample is stale
-
-    def missed(self, sample: Sample, prev: Sample) -> int:
-        """Rig ticks between two samples to step in catch-up; counts those lost beyond that.
-
-        Rig ticks whose samples never reached us still passed for the controller: it is
-        stepped once per tick (on the newest angles) so that its integrator and filters,
-        discretised at the rig's period, keep time with the rig. Beyond ``max_catch_up``
-        ticks the newest angles stand for samples older than the stale limit: those ticks
-        are counted as lost, not stepped.
-        """
-        gap = sample.timestamp - prev.timestamp
-        self.longest_gap = max(self.longest_gap, gap)
-        missed = max(round(gap / self.period) - 1, 0)
-        caught_up = min(missed, self.max_catch_up)
-        self.counters["ticks_caught_up"] += caught_up
-        self.counters["ticks_lost"] += missed - caught_up
-        return caught_up
-
-    def summary(self, n: int) -> dict[str, Any]:
-        """The sidecar's ``timing`` after ``n`` periods."""
-        gaps = self.periods[: max(0, n - 1)]
-        return {
-            "periods": n,
-            "nominal_period_ms": self.period * 1e3,
-            "period": percentiles_ms(gaps),
-            "jitter": percentiles_ms(np.abs(gaps - self.period)),
-            "compute": percentiles_ms(self.compute[:n]),
-            **self.counters,
-            "longest_gap_ms": self.longest_gap * 1e3,
-        }
-
-
 def run_loop(
     rig: Device,
     controller: Controller,
@@ -259,7 +208,7 @@ def run_loop(
     period = period_s if period_s is not None else rig.params.control_period
     limits = soft_limits if soft_limits is not None else default_soft_limits(rig)
     tick = _Tick(controller, (rig.params.v_pitch_max, rig.params.v_yaw_max), schedule)
-    timing = _Timing(int(duration / period * 1.5) + 1000, period, stale_after_s)
+    timing = Timing(int(duration / period * 1.5) + 1000, period, stale_after_s)
     meta = {**rig.metadata(), "pacing": pacing, "period_s": period, "soft_limits_rad": list(limits)}
     meta.update(stale_after_s=stale_after_s, **(metadata or {}))
     # The sink process formats the log on the other core (a block written here stalls 1 kHz)
@@ -285,7 +234,7 @@ def _check_args(pacing: str, duration: float) -> None:
 
 
 def _execute(
-    run: _Run, writer: LogWriter, timing: _Timing, realtime: bool
+    run: _Run, writer: LogWriter, timing: Timing, realtime: bool
 ) -> tuple[str | None, BaseException | None, dict[str, Any], dict[str, int], str]:
     """Run the loop; whatever happens, 0 V, deactivate and close the log with its timing.
 
@@ -372,7 +321,7 @@ class _Run:
         self.t = 0.0  # loop time of the last period, s
         self.end = max(1, round(duration / pacer.period))  # rig periods 0 .. end-1, the twin's
 
-    def loop(self, writer: LogWriter, timing: _Timing) -> None:
+    def loop(self, writer: LogWriter, timing: Timing) -> None:
         """Connect, activate and run until ``duration``; raises on any fault."""
         rig, pacer, tick = self.rig, self.pacer, self.tick
         lo, hi = self.limits
