@@ -34,6 +34,7 @@ COULOMB_SHARE = 0.3
 
 _MIN_SWINGS = 4  # swings at least: three pairs (D_j, D_j+1) for two unknowns
 _COUNTS = 4.0  # a swing at least this many encoder counts (or noise levels) long
+_VOLTS_STEADY = 0.05  # V: a sample-to-sample change below this (a logged voltage's noise) is none
 
 
 @dataclass(frozen=True)
@@ -111,7 +112,8 @@ def swing_decay(
         The measured angle (rad).
     volts : numpy.ndarray
         The motors' voltages (V), shape ``(n,)`` or ``(n, motors)``: the swings are taken
-        after the last sample where any of them changed.
+        after the last sample where any of them changed by more than 0.05 V (less is the
+        noise of a measured voltage, not a new input).
     resolution : float
         The angle's encoder resolution (rad a count); swings shorter than a few counts (or a
         few times the angle's sample-to-sample noise, whichever is more) are not counted.
@@ -123,7 +125,7 @@ def swing_decay(
         oscillation to read).
     """
     v = np.asarray(volts, dtype=float).reshape(len(t), -1)
-    changed = np.nonzero(np.any(np.diff(v, axis=0) != 0.0, axis=1))[0]
+    changed = np.nonzero(np.any(np.abs(np.diff(v, axis=0)) > _VOLTS_STEADY, axis=1))[0]
     start = int(changed[-1]) + 1 if len(changed) else 0
     x = np.asarray(angle, dtype=float)[start:]
     if len(x) < 3:

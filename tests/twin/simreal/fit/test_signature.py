@@ -70,6 +70,8 @@ def test_swings_are_read_after_the_last_voltage_change():
     assert swing_decay(t, x, v, RES) is None
     v = np.where(t < 0.001, 5.0, 0.0)
     assert swing_decay(t, x, v, RES) is not None
+    noisy = v + np.random.default_rng(0).normal(0.0, 0.005, len(t))  # a measured voltage
+    assert swing_decay(t, x, noisy, RES) is not None
 
 
 def test_a_flickering_encoder_makes_no_extrema():
