@@ -66,7 +66,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     hints = [] if passed or args.sim else _compare_hints(real, args)
     if args.json:
         print_json({"passed": passed, "report": str(paths["html"]),
-                     "comparisons": [c.as_dict() for c in comps]})  # fmt: skip
+                     "comparisons": [c.as_dict() for c in comps], "hints": hints})  # fmt: skip
     else:
         for c in comps:
             print(f"{c.label}: {'pass' if c.passed else 'FAIL'}; lag {1000 * c.lag.lag:+.1f} ms"

@@ -40,6 +40,9 @@ def _free_run_pitch(capsys, argv):
     captured = capsys.readouterr()
     pitch = json.loads(captured.out)["comparisons"][-1]["channels"]
     assert "yaw" not in pitch and "v_yaw" not in pitch  # the locked axis is skipped
+    assert json.loads(captured.out)["hints"] == [
+        ln.removeprefix("helitwin: hint: ") for ln in captured.err.splitlines() if "hint:" in ln
+    ]  # the same hints for scripts
     return rc, pitch["pitch"]["fit_percent"], captured.err
 
 
