@@ -56,9 +56,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
             anim = report_animation(real, out / "animation.gif", read_log(args.sim))
         paths = write_report(comps, out, animation=anim)
     else:
+        rig = load_rig_arg(args)
+        _warn_beyond_stops([real], rig)
         progress = Progress("counterparts", enabled=not args.quiet)
         comps, paths = compare_with_counterparts(
-            real, load_rig_arg(args), out, thresholds=thresholds, remove_lag=args.remove_lag,
+            real, rig, out, thresholds=thresholds, remove_lag=args.remove_lag,
             progress=progress, animation=not args.no_animation,
         )  # fmt: skip
         progress.done()
@@ -87,6 +89,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(f"wrote {paths['html']}, {paths['json']}")
     print_hints(hints)
     return 0 if passed else 1
+
+
+def _warn_beyond_stops(logs: list[Any], rig: Any) -> None:
+    """A ``helitwin: warning:`` line for each log whose pitch goes past the rig's stops."""
+    from twin.simreal.stops import beyond_stops
+
+    for log in logs:
+        for line in beyond_stops(log, rig):
+            print(f"helitwin: warning: {line}", file=sys.stderr)
 
 
 def _compare_hints(real: Any, args: argparse.Namespace) -> list[str]:
@@ -136,6 +147,9 @@ def cmd_import(args: argparse.Namespace) -> int:
         origin = {"format": "python-can log", "files": [str(files[0])], "dbc": str(dbc),
                   "node_id": args.node}  # fmt: skip
     out = write_imported(cols, args.out, rig, origin)
+    from twin.logs import Log  # start-up time, as above
+
+    _warn_beyond_stops([Log(Path(out), cols)], rig)
     n = len(cols["t"])
     if args.json:
         print_json({"out": str(out), "rows": n, "duration_s": float(cols["t"][-1] - cols["t"][0])})
@@ -226,6 +240,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         if logs is not None:  # the static balance of each level: nothing to replay
             return fit_staircase(args, names, rig, logs)
     logs = [read_log(p) for p in args.logs]
+    _warn_beyond_stops(logs, rig)
     # numpy's warnings (a singular Hessian: an interval of inf, a log of 0) become one line.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)

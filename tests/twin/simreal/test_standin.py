@@ -72,3 +72,21 @@ def test_a_new_users_import_fit_compare(tmp_path, capsys):
     assert after >= 93.0 and after > before
     assert rc == 0  # the fitted twin passes compare's default thresholds
     assert fit["fit_percent_free_run"]["after"][str(log)]["pitch"] == pytest.approx(after, abs=0.5)
+
+
+def test_import_warns_when_the_config_keeps_stops_the_log_goes_past(tmp_path, capsys):
+    """The pendulum swings to 42 deg; a config without its [limits] keeps the reference's
+    35 deg stop, where the twin would stop: import says so (and still imports)."""
+    paths = standin.write_standin(tmp_path)
+    text = paths["config"].read_text()
+    start = text.index("[limits]")
+    config = tmp_path / "no_limits.toml"
+    config.write_text(text[:start] + text[text.index("\n\n", start) + 2 :])
+    argv = ["import", str(paths["A"]), str(paths["B"]), "--map", "pitch=A/1:rad,v_pitch=B/1",
+            "--out", str(tmp_path / "p.csv"), "--rig", str(config)]  # fmt: skip
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "helitwin: warning: p.csv: the logged pitch reaches" in err
+    assert "past the rig's upper stop at 35.0 deg ([limits] pitch_max" in err
+    assert main([*argv[:-1], str(paths["config"])]) == 0  # the stand-in's own stops: no warning
+    assert "warning" not in capsys.readouterr().err
