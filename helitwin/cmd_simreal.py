@@ -57,7 +57,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         paths = write_report(comps, out, animation=anim)
     else:
         rig = load_rig_arg(args)
-        _warn_beyond_stops([real], rig)
+        _warn_beyond_limits([real], rig)
         progress = Progress("counterparts", enabled=not args.quiet)
         comps, paths = compare_with_counterparts(
             real, rig, out, thresholds=thresholds, remove_lag=args.remove_lag,
@@ -91,12 +91,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0 if passed else 1
 
 
-def _warn_beyond_stops(logs: list[Any], rig: Any) -> None:
-    """A ``helitwin: warning:`` line for each log whose pitch goes past the rig's stops."""
-    from twin.simreal.stops import beyond_stops
+def _warn_beyond_limits(logs: list[Any], rig: Any) -> None:
+    """A ``helitwin: warning:`` line for each stop or voltage limit of the rig a log goes past."""
+    from twin.simreal.limits import beyond_limits
 
     for log in logs:
-        for line in beyond_stops(log, rig):
+        for line in beyond_limits(log, rig):
             print(f"helitwin: warning: {line}", file=sys.stderr)
 
 
@@ -149,7 +149,7 @@ def cmd_import(args: argparse.Namespace) -> int:
     out = write_imported(cols, args.out, rig, origin)
     from twin.logs import Log  # start-up time, as above
 
-    _warn_beyond_stops([Log(Path(out), cols)], rig)
+    _warn_beyond_limits([Log(Path(out), cols)], rig)
     n = len(cols["t"])
     if args.json:
         print_json({"out": str(out), "rows": n, "duration_s": float(cols["t"][-1] - cols["t"][0])})
@@ -240,7 +240,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         if logs is not None:  # the static balance of each level: nothing to replay
             return fit_staircase(args, names, rig, logs)
     logs = [read_log(p) for p in args.logs]
-    _warn_beyond_stops(logs, rig)
+    _warn_beyond_limits(logs, rig)
     # numpy's warnings (a singular Hessian: an interval of inf, a log of 0) become one line.
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
