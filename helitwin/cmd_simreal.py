@@ -43,6 +43,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     thresholds = load_thresholds(args.thresholds)
     real = read_log(args.real)
+    hints: list[str] = []  # what the log shows that the rig leaves out (a rig's comparison)
     out = Path(args.out or Path(args.real).with_name(Path(args.real).stem + "_compare"))
     if args.sim:
         comps = [
@@ -64,8 +65,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
             progress=progress, animation=not args.no_animation,
         )  # fmt: skip
         progress.done()
+        hints = [] if all(c.passed for c in comps) else _compare_hints(real, rig, args)
     passed = all(c.passed for c in comps)
-    hints = [] if passed or args.sim else _compare_hints(real, args)
     if args.json:
         print_json({"passed": passed, "report": str(paths["html"]),
                      "comparisons": [c.as_dict() for c in comps], "hints": hints})  # fmt: skip
@@ -100,13 +101,13 @@ def _warn_beyond_limits(logs: list[Any], rig: Any) -> None:
             print(f"helitwin: warning: {line}", file=sys.stderr)
 
 
-def _compare_hints(real: Any, args: argparse.Namespace) -> list[str]:
-    """What the log shows that the rig leaves out, with the fit that would add it."""
+def _compare_hints(real: Any, rig: Any, args: argparse.Namespace) -> list[str]:
+    """What the log shows that ``rig`` leaves out, with the fit that would add it."""
     from twin.simreal.fit.signature import friction_hints
 
-    rig = f" --rig {args.rig}" if getattr(args, "rig", None) else ""
-    return [f"{why}: fit it, e.g. helitwin fit {args.real} --params {name},...{rig}"
-            for name, why in friction_hints([real], load_rig_arg(args), [])]  # fmt: skip
+    flag = f" --rig {args.rig}" if getattr(args, "rig", None) else ""
+    return [f"{why}: fit it, e.g. helitwin fit {args.real} --params {name},...{flag}"
+            for name, why in friction_hints([real], rig, [])]  # fmt: skip
 
 
 # -- import / export -----------------------------------------------------------------------

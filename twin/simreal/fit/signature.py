@@ -11,9 +11,10 @@ swing is shorter than that. With both, the swings ``D_j`` follow
 
 :func:`swing_decay` fits ``r`` and ``c`` to the swings by least squares; a step ``c`` that
 carries much of the decay is the signature that issue "Real-rig fidelity" describes (a real
-pendulum's swings shrinking by 0.049, 0.046, 0.040, 0.034 rad and stopping after 12 s). The
-fit's CLI uses it to say so when the rig has no friction on that axis and ``--params`` does
-not fit it. Nothing here simulates: it reads the log as a user would read a plot.
+pendulum's swings shrinking by 0.049, 0.046, 0.040, 0.034 rad and stopping after 12 s).
+:func:`friction_hints` turns it into the hints of ``helitwin compare`` and ``helitwin fit``
+when the rig has no friction on that axis and the fit does not fit it. Nothing here
+simulates: it reads the log as a user would read a plot.
 """
 
 from __future__ import annotations
