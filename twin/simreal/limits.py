@@ -76,8 +76,6 @@ def _volts(log: Log, rig: Rig) -> list[str]:
     out = []
     for channel, limit, key in (("v_pitch", p.v_pitch_max, "v_pitch_max"),
                                 ("v_yaw", p.v_yaw_max, "v_yaw_max")):  # fmt: skip
-        if channel not in log.columns:
-            continue
         peak = float(np.max(np.abs(log[channel])))
         if peak > limit + VOLT_MARGIN:
             out.append(

@@ -14,7 +14,9 @@ RIG = load_rig(None)  # the reference: stops at -40.5 deg and +35 deg
 
 def _log(*pitch_deg: float) -> Log:
     pitch = np.radians(np.array(pitch_deg, dtype=float))
-    return Log(Path("run.csv"), {"t": np.arange(len(pitch)) * 0.001, "pitch": pitch})
+    zeros = np.zeros(len(pitch))
+    return Log(Path("run.csv"), {"t": np.arange(len(pitch)) * 0.001, "pitch": pitch,
+                                 "v_pitch": zeros, "v_yaw": zeros})  # fmt: skip
 
 
 def test_a_pitch_past_the_upper_stop_is_named_with_the_config_key():

@@ -19,11 +19,11 @@ simulates: it reads the log as a user would read a plot.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from twin.calibration import EncoderCalibration
 from twin.logs import Log
 from twin.rig import Rig
 from twin.simreal.fit.freerun import free_axes
@@ -131,7 +131,7 @@ def swing_decay(
     x = np.asarray(angle, dtype=float)[start:]
     if len(x) < 3:
         return None
-    noise = float(np.median(np.abs(np.diff(x)))) if len(x) > 1 else 0.0
+    noise = float(np.median(np.abs(np.diff(x))))
     idx = extrema(x, _COUNTS * max(resolution, noise))
     swings = np.abs(np.diff(x[idx]))
     if len(swings) < _MIN_SWINGS:
@@ -169,10 +169,11 @@ def friction_hints(logs: list[Log], rig: Rig, names: list[str]) -> list[tuple[st
     for axis, friction in (("pitch", "F_p"), ("yaw", "F_y")):
         if axis not in free_axes(rig) or friction in names or getattr(rig.params, friction):
             continue
-        cpr = rig.params.pitch_cpr if axis == "pitch" else rig.params.yaw_cpr
+        cal = EncoderCalibration.from_params(rig.params)
+        res = cal.pitch_resolution if axis == "pitch" else cal.yaw_resolution
         for log in logs:
             volts = np.column_stack([log["v_pitch"], log["v_yaw"]])
-            decay = swing_decay(log.t, log[axis], volts, 2.0 * math.pi / cpr)
+            decay = swing_decay(log.t, log[axis], volts, res)
             if decay is None or not decay.coulomb:
                 continue
             steps = ", ".join(f"{s:.3f}" for s in -np.diff(decay.swings[:5]))
