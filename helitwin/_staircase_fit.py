@@ -19,9 +19,16 @@ from helitwin._ident_flags import print_curves
 # Imports inside functions: start-up time (twin loads numpy, scipy and matplotlib, which the
 # parser must not pay).
 
-__all__ = ["CURVE_BASES", "fit_staircase", "staircase_logs"]
+__all__ = ["all_curve_params", "fit_staircase", "staircase_logs"]
 
-CURVE_BASES = ("dead_band", "v_ref", "curve_scale")  # a curve parameter is one of these + _p/_y
+
+def all_curve_params(names: list[str]) -> bool:
+    """Whether every name is a thrust-curve parameter a staircase fits
+    (:data:`twin.ident.curve_fit.CURVE_PARAMS`, with ``_p`` or ``_y``)."""
+    from twin.ident.curve_fit import CURVE_PARAMS
+
+    bases = {b for group in CURVE_PARAMS.values() for b in group}
+    return all(n.rpartition("_")[0] in bases for n in names)
 
 
 def staircase_logs(paths: list[str]) -> list[Any] | None:

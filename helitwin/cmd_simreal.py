@@ -23,7 +23,7 @@ from helitwin._common import (
     print_hints,
     print_json,
 )
-from helitwin._staircase_fit import CURVE_BASES, fit_staircase, staircase_logs
+from helitwin._staircase_fit import all_curve_params, fit_staircase, staircase_logs
 from twin.errors import UserError
 
 # Imports inside functions: start-up time. A command imports the twin (MuJoCo, numba, scipy,
@@ -236,7 +236,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         values = rig.params.settings()
         values["locked_axis"] = args.locked_axis
         rig = load_rig(None, **values)
-    if all(n.rpartition("_")[0] in CURVE_BASES for n in names):
+    if all_curve_params(names):
         logs = staircase_logs(args.logs)
         if logs is not None:  # the static balance of each level: nothing to replay
             return fit_staircase(args, names, rig, logs)
